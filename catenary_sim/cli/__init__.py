@@ -1,0 +1,42 @@
+"""The ``catenary-sim`` command line: one module per sub-command, each with ``add_parser`` and ``run``."""
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from catenary_sim import __version__
+from catenary_sim.cli import analytic, statics
+from catenary_sim.config import ConfigError
+
+SUBCOMMANDS = (statics, analytic)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The top-level parser with every sub-command registered."""
+    parser = argparse.ArgumentParser(
+        prog='catenary-sim',
+        description='Pantograph-catenary dynamics: statics, analytical models and (soon) dynamics.')
+    parser.add_argument('--version', action='version', version=f'catenary-sim {__version__}')
+    subparsers = parser.add_subparsers(dest='command', metavar='COMMAND')
+    for module in SUBCOMMANDS:
+        module.add_parser(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``catenary-sim`` console script; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    try:
+        return int(args.run(args) or 0)
+    except ConfigError as error:
+        print(f'catenary-sim: {error}', file=sys.stderr)
+        return 2
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,518 @@
+"""Scenario configuration: YAML in, typed immutable objects in SI units out.
+
+A scenario describes a line (spans, wires, droppers, supports, damping), the FE discretisation, the
+pantograph and the train. Every value is checked at this boundary; all problems of one file are collected and
+reported together in one ConfigError, each naming the field, the value given and what is allowed. Values may
+carry units (see catenary_sim.units); inside the project everything is SI.
+"""
+from __future__ import annotations
+
+import difflib
+import importlib.resources
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from catenary_sim.units import SI_UNIT, UnitError, to_si
+
+DEFAULT_SCENARIO = 'pantocat'
+"""The scenario a command runs when it is given none."""
+
+
+class ConfigError(ValueError):
+    """One or more problems in a scenario; ``errors`` lists them, one sentence each."""
+
+    def __init__(self, source: str, errors: list[str]):
+        self.source = source
+        self.errors = list(errors)
+        count = f'{len(errors)} error' + ('s' if len(errors) != 1 else '')
+        super().__init__(f'{count} in {source}:\n' + '\n'.join(f'  - {e}' for e in errors))
+
+
+@dataclass(frozen=True)
+class Wire:
+    """A tensioned wire: tension T (N), linear mass ρ (kg/m), bending stiffness EI (N·m²)."""
+
+    tension: float
+    linear_mass: float
+    bending_stiffness: float
+
+    @property
+    def wave_speed(self) -> float:
+        """Transverse wave speed c = √(T/ρ) of the wire as a string, m/s."""
+        return (self.tension / self.linear_mass) ** 0.5
+
+
+@dataclass(frozen=True)
+class Line:
+    """Geometry of the line: ``spans`` spans of ``span_length`` (m), system height and presag (m)."""
+
+    spans: int
+    span_length: float
+    system_height: float
+    contact_wire_presag: float
+    analysis_spans: tuple[int, int]
+    """First and last span of the analysis window, counted from 1, inclusive."""
+
+    @property
+    def length(self) -> float:
+        """Total length of the line, m."""
+        return self.spans * self.span_length
+
+    @property
+    def analysis_window(self) -> tuple[float, float]:
+        """Start and end of the analysis window along the line, m."""
+        first, last = self.analysis_spans
+        return (first - 1) * self.span_length, last * self.span_length
+
+
+@dataclass(frozen=True)
+class Discretisation:
+    """FE choices: wire element ('beam' or 'string'), target element length (m), mass matrix kind."""
+
+    wire_element: str
+    element_length: float
+    mass_matrix: str
+
+
+@dataclass(frozen=True)
+class Droppers:
+    """Droppers of every span: positions within a span (m), and their mechanical model.
+
+    ``model`` is 'elastic' (an axial spring, stiffness given directly in N/m or as EA in N divided by the
+    dropper's length) or 'rigid' (the paper's massless rigid hanger, a kinematic tie).
+    """
+
+    positions_in_span: tuple[float, ...]
+    model: str
+    linear_mass: float
+    axial_stiffness: float | None
+    axial_rigidity: float | None
+    tension_only: bool
+    messenger_clamp_mass: float
+    contact_clamp_mass: float
+
+    def stiffness(self, length: float) -> float:
+        """Axial stiffness (N/m) of an elastic dropper of the given length (m)."""
+        if self.axial_stiffness is not None:
+            return self.axial_stiffness
+        assert self.axial_rigidity is not None
+        return self.axial_rigidity / length
+
+
+@dataclass(frozen=True)
+class SteadyArms:
+    """Steady arm at each interior support of the contact wire: lumped mass (kg), vertical stiffness (N/m)."""
+
+    mass: float
+    stiffness: float
+
+
+@dataclass(frozen=True)
+class Damping:
+    """Rayleigh damping C = αM + βK: α in 1/s, β in s."""
+
+    rayleigh_alpha: float
+    rayleigh_beta: float
+
+
+@dataclass(frozen=True)
+class Pantograph:
+    """A lumped-mass pantograph, head first.
+
+    ``masses[i]`` (kg) is joined to ``masses[i+1]`` by ``stiffnesses[i]`` (N/m) and ``dampings[i]`` (N·s/m);
+    the last pair joins the lowest mass to the roof. One mass with zero stiffness is the paper's SDOF model
+    (Eq. 13). The static uplift F0 = constant + quadratic·V² (N, V in m/s) acts on mass ``uplift_on``.
+    """
+
+    masses: tuple[float, ...]
+    stiffnesses: tuple[float, ...]
+    dampings: tuple[float, ...]
+    uplift_constant: float
+    uplift_quadratic: float
+    uplift_on: int
+    contact_stiffness: float
+
+    def static_uplift(self, speed: float) -> float:
+        """Mean static uplift force (N) at train speed ``speed`` (m/s)."""
+        return self.uplift_constant + self.uplift_quadratic * speed**2
+
+    @property
+    def total_mass(self) -> float:
+        """Sum of the pantograph's masses, kg."""
+        return sum(self.masses)
+
+
+@dataclass(frozen=True)
+class Train:
+    """Train speed (m/s), number of pantographs and their spacing (m)."""
+
+    speed: float
+    pantographs: int
+    spacing: float
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A whole scenario in SI units, with the YAML text it was read from (so a recording can reproduce it)."""
+
+    name: str
+    description: str
+    line: Line
+    discretisation: Discretisation
+    contact_wire: Wire
+    messenger_wire: Wire
+    droppers: Droppers
+    steady_arms: SteadyArms | None
+    messenger_support_stiffness: float | None
+    """Vertical stiffness of the messenger-wire supports, N/m; None for rigid supports."""
+    damping: Damping
+    pantograph: Pantograph
+    train: Train
+    source_text: str
+
+
+_MISSING = object()
+
+
+class _Section:
+    """Reads one mapping of the YAML tree, recording problems (with their dotted path) instead of raising."""
+
+    def __init__(self, data: Any, path: str, errors: list[str]):
+        self.path = path
+        self.errors = errors
+        self.used: set[str] = set()
+        if isinstance(data, dict):
+            self.data = data
+        else:
+            self.data = {}
+            self.error(None, f'got {data!r}; expected a mapping of keys to values')
+
+    def name(self, key: str | None) -> str:
+        if key is None:
+            return self.path or '(top level)'
+        return f'{self.path}.{key}' if self.path else key
+
+    def error(self, key: str | None, message: str) -> None:
+        self.errors.append(f'{self.name(key)}: {message}')
+
+    def raw(self, key: str, default: Any = _MISSING, expected: str = 'a value') -> Any:
+        self.used.add(key)
+        value = self.data.get(key, default)
+        if value is _MISSING:
+            self.error(key, f'missing; expected {expected}')
+        elif value is None and default is _MISSING:
+            self.error(key, f'got null; expected {expected}')
+            return _MISSING
+        return value
+
+    def quantity(self, key: str, kind: str, *, minimum: float = 0.0, allow_minimum: bool = False,
+                 default: Any = _MISSING) -> float | None:
+        """A quantity of the given kind in SI, > minimum (or ≥ minimum when allow_minimum)."""
+        relation = '≥' if allow_minimum else '>'
+        expected = f'a {kind} {relation} {minimum:g} {SI_UNIT[kind]}'
+        value = self.raw(key, default, expected)
+        if value is _MISSING or value is None:
+            return None
+        return self._check_quantity(self.name(key), value, kind, minimum, allow_minimum)
+
+    def _check_quantity(self, where: str, value: Any, kind: str, minimum: float, allow_minimum: bool
+                        ) -> float | None:
+        try:
+            number = to_si(value, kind)
+        except UnitError as problem:
+            self.errors.append(f'{where}: got {value!r}; {problem}')
+            return None
+        if number < minimum or (number == minimum and not allow_minimum):
+            relation = '≥' if allow_minimum else '>'
+            self.errors.append(f'{where}: got {value!r}; a {kind} must be {relation} {minimum:g} {SI_UNIT[kind]}')
+            return None
+        return number
+
+    def quantity_list(self, key: str, kind: str, *, minimum: float = 0.0, allow_minimum: bool = False,
+                      length: int | None = None) -> tuple[float, ...] | None:
+        """A non-empty list of quantities, each checked as by ``quantity``."""
+        size = f'{length} ' if length else ''
+        value = self.raw(key, expected=f'a list of {size}{kind} values')
+        if value is _MISSING:
+            return None
+        if not isinstance(value, list) or not value:
+            self.error(key, f'got {value!r}; expected a non-empty list of {kind} values')
+            return None
+        if length is not None and len(value) != length:
+            self.error(key, f'got {len(value)} values; expected {length} (one per pantograph mass)')
+            return None
+        numbers = [self._check_quantity(f'{self.name(key)}[{i}]', item, kind, minimum, allow_minimum)
+                   for i, item in enumerate(value)]
+        return None if any(n is None for n in numbers) else tuple(numbers)  # type: ignore[arg-type]
+
+    def integer(self, key: str, *, minimum: int, default: Any = _MISSING) -> int | None:
+        value = self.raw(key, default, f'an integer ≥ {minimum}')
+        if value is _MISSING:
+            return None
+        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+            self.error(key, f'got {value!r}; expected an integer ≥ {minimum}')
+            return None
+        return value
+
+    def choice(self, key: str, options: tuple[str, ...], default: Any = _MISSING) -> str | None:
+        value = self.raw(key, default, f'one of {", ".join(options)}')
+        if value is _MISSING:
+            return None
+        if value not in options:
+            self.error(key, f'got {value!r}; expected one of {", ".join(options)}')
+            return None
+        return value
+
+    def boolean(self, key: str, default: Any = _MISSING) -> bool | None:
+        value = self.raw(key, default, 'true or false')
+        if value is _MISSING:
+            return None
+        if not isinstance(value, bool):
+            self.error(key, f'got {value!r}; expected true or false')
+            return None
+        return value
+
+    def text(self, key: str, default: Any = _MISSING) -> str | None:
+        value = self.raw(key, default, 'a string')
+        if value is _MISSING:
+            return None
+        if not isinstance(value, str):
+            self.error(key, f'got {value!r}; expected a string')
+            return None
+        return value
+
+    def section(self, key: str, optional: bool = False) -> _Section | None:
+        value = self.raw(key, None if optional else _MISSING, 'a mapping')
+        if value is None or value is _MISSING:
+            return None
+        return _Section(value, self.name(key), self.errors)
+
+    def close(self) -> None:
+        """Report every key that was not read (most likely a typo), with the closest known key."""
+        for key in self.data:
+            if key not in self.used:
+                close = difflib.get_close_matches(str(key), sorted(self.used), n=1)
+                hint = f'; did you mean {close[0]!r}?' if close else ''
+                self.error(str(key), f'unknown key (allowed here: {", ".join(sorted(self.used))}){hint}')
+
+
+def _read_line(top: _Section) -> Line | None:
+    s = top.section('line')
+    if s is None:
+        return None
+    spans = s.integer('spans', minimum=1)
+    span_length = s.quantity('span_length', 'length')
+    system_height = s.quantity('system_height', 'length')
+    presag = s.quantity('contact_wire_presag', 'length', allow_minimum=True, default=0.0)
+    analysis = s.raw('analysis_spans', expected='[first, last] span numbers, counted from 1')
+    s.close()
+    window: tuple[int, int] | None = None
+    if analysis is not _MISSING:
+        valid = (isinstance(analysis, list) and len(analysis) == 2
+                 and all(isinstance(v, int) and not isinstance(v, bool) for v in analysis))
+        if not valid or spans is None or not 1 <= analysis[0] <= analysis[1] <= spans:
+            limit = f'1 ≤ first ≤ last ≤ {spans}' if spans else '1 ≤ first ≤ last ≤ spans'
+            s.error('analysis_spans', f'got {analysis!r}; expected [first, last] span numbers with {limit}')
+        else:
+            window = (analysis[0], analysis[1])
+    if presag is not None and system_height is not None and presag >= system_height:
+        s.error('contact_wire_presag', f'got {presag:g} m; it must be smaller than the system height '
+                f'({system_height:g} m)')
+        presag = None
+    values = (spans, span_length, system_height, presag, window)
+    return None if any(v is None for v in values) else Line(*values)  # type: ignore[arg-type]
+
+
+def _read_discretisation(top: _Section) -> Discretisation | None:
+    s = top.section('model')
+    if s is None:
+        return None
+    values = (s.choice('wire_element', ('beam', 'string')),
+              s.quantity('element_length', 'length'),
+              s.choice('mass_matrix', ('lumped', 'consistent'), default='lumped'))
+    s.close()
+    return None if any(v is None for v in values) else Discretisation(*values)  # type: ignore[arg-type]
+
+
+def _read_wire(top: _Section, key: str) -> Wire | None:
+    s = top.section(key)
+    if s is None:
+        return None
+    values = (s.quantity('tension', 'force'),
+              s.quantity('linear_mass', 'linear mass'),
+              s.quantity('bending_stiffness', 'bending stiffness', allow_minimum=True, default=0.0))
+    s.close()
+    return None if any(v is None for v in values) else Wire(*values)  # type: ignore[arg-type]
+
+
+def _read_droppers(top: _Section, line: Line | None) -> Droppers | None:
+    s = top.section('droppers')
+    if s is None:
+        return None
+    positions = s.quantity_list('positions_in_span', 'length')
+    model = s.choice('model', ('elastic', 'rigid'))
+    linear_mass = s.quantity('linear_mass', 'linear mass', allow_minimum=True, default=0.0)
+    stiffness = s.quantity('axial_stiffness', 'stiffness', default=None)
+    rigidity = s.quantity('axial_rigidity', 'axial rigidity', default=None)
+    tension_only = s.boolean('tension_only', default=False)
+    messenger_clamp = s.quantity('messenger_clamp_mass', 'mass', allow_minimum=True, default=0.0)
+    contact_clamp = s.quantity('contact_clamp_mass', 'mass', allow_minimum=True, default=0.0)
+    s.close()
+    given = [k for k, v in (('axial_stiffness', stiffness), ('axial_rigidity', rigidity)) if v is not None]
+    if model == 'elastic' and len(given) != 1:
+        s.error('model', 'elastic droppers need exactly one of axial_stiffness (N/m) or axial_rigidity '
+                f'(EA, N); got {", ".join(given) or "neither"}')
+        model = None
+    if model == 'rigid' and (given or tension_only):
+        extra = given + (['tension_only: true'] if tension_only else [])
+        s.error('model', f'rigid droppers take no {", ".join(extra)}: a rigid tie has no axial spring and '
+                'cannot slacken; use model: elastic for that')
+        model = None
+    if positions is not None:
+        positions = _check_dropper_positions(s, positions, line)
+    values = (positions, model, linear_mass, stiffness, rigidity, tension_only, messenger_clamp, contact_clamp)
+    if any(v is None for i, v in enumerate(values) if i not in (3, 4)):
+        return None
+    return Droppers(*values)  # type: ignore[arg-type]
+
+
+def _check_dropper_positions(s: _Section, positions: tuple[float, ...], line: Line | None
+                             ) -> tuple[float, ...] | None:
+    ok = True
+    for i, x in enumerate(positions):
+        if line is not None and x >= line.span_length:
+            s.error(f'positions_in_span[{i}]', f'got {x:g} m; a dropper must lie inside its span, '
+                    f'0 < x < {line.span_length:g} m')
+            ok = False
+        if i > 0 and x <= positions[i - 1]:
+            s.error(f'positions_in_span[{i}]', f'got {x:g} m after {positions[i - 1]:g} m; dropper positions '
+                    'must increase strictly along the span')
+            ok = False
+    return positions if ok else None
+
+
+def _read_steady_arms(top: _Section) -> tuple[bool, SteadyArms | None]:
+    s = top.section('steady_arms', optional=True)
+    if s is None:
+        return True, None
+    mass = s.quantity('mass', 'mass', allow_minimum=True)
+    stiffness = s.quantity('stiffness', 'stiffness')
+    s.close()
+    if mass is None or stiffness is None:
+        return False, None
+    return True, SteadyArms(mass, stiffness)
+
+
+def _read_supports(top: _Section) -> tuple[bool, float | None]:
+    s = top.section('messenger_supports')
+    if s is None:
+        return False, None
+    value = s.raw('stiffness', expected="a stiffness > 0 N/m or 'rigid'")
+    s.close()
+    if value == 'rigid':
+        return True, None
+    if value is _MISSING:
+        return False, None
+    stiffness = s._check_quantity(s.name('stiffness'), value, 'stiffness', 0.0, False)
+    return stiffness is not None, stiffness
+
+
+def _read_damping(top: _Section) -> Damping | None:
+    s = top.section('damping')
+    if s is None:
+        return None
+    values = (s.quantity('rayleigh_alpha', 'rate', allow_minimum=True),
+              s.quantity('rayleigh_beta', 'time', allow_minimum=True))
+    s.close()
+    return None if any(v is None for v in values) else Damping(*values)  # type: ignore[arg-type]
+
+
+def _read_pantograph(top: _Section) -> Pantograph | None:
+    s = top.section('pantograph')
+    if s is None:
+        return None
+    masses = s.quantity_list('masses', 'mass')
+    count = len(masses) if masses else None
+    stiffnesses = s.quantity_list('stiffnesses', 'stiffness', allow_minimum=True, length=count)
+    dampings = s.quantity_list('dampings', 'damping', allow_minimum=True, length=count)
+    uplift = s.section('static_uplift')
+    constant = quadratic = None
+    if uplift is not None:
+        constant = uplift.quantity('constant', 'force', allow_minimum=True, default=0.0)
+        quadratic = uplift.quantity('quadratic', 'quadratic drag', allow_minimum=True, default=0.0)
+        uplift.close()
+        if constant == 0.0 and quadratic == 0.0:
+            uplift.error(None, 'both terms are zero; a pantograph needs an upward static force')
+            constant = None
+    uplift_on = s.integer('uplift_on', minimum=0, default=(count - 1) if count else 0)
+    if uplift_on is not None and count is not None and uplift_on >= count:
+        s.error('uplift_on', f'got {uplift_on}; expected a mass index from 0 (head) to {count - 1}')
+        uplift_on = None
+    contact = s.quantity('contact_stiffness', 'stiffness')
+    s.close()
+    values = (masses, stiffnesses, dampings, constant, quadratic, uplift_on, contact)
+    return None if any(v is None for v in values) else Pantograph(*values)  # type: ignore[arg-type]
+
+
+def _read_train(top: _Section) -> Train | None:
+    s = top.section('train')
+    if s is None:
+        return None
+    speed = s.quantity('speed', 'speed')
+    count = s.integer('pantographs', minimum=1, default=1)
+    spacing = s.quantity('spacing', 'length', allow_minimum=True, default=0.0)
+    s.close()
+    if count is not None and spacing is not None and count > 1 and spacing == 0.0:
+        s.error('spacing', f'got 0 m for {count} pantographs; several pantographs need a spacing > 0 m')
+        spacing = None
+    values = (speed, count, spacing)
+    return None if any(v is None for v in values) else Train(*values)  # type: ignore[arg-type]
+
+
+def parse_scenario(text: str, source: str = '<string>') -> Scenario:
+    """Parse and validate a scenario from YAML text; raise ConfigError listing every problem found."""
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as problem:
+        raise ConfigError(source, [f'not valid YAML: {problem}']) from None
+    errors: list[str] = []
+    top = _Section(data, '', errors)
+    name = top.text('name')
+    description = top.text('description', default='')
+    line = _read_line(top)
+    discretisation = _read_discretisation(top)
+    contact_wire = _read_wire(top, 'contact_wire')
+    messenger_wire = _read_wire(top, 'messenger_wire')
+    droppers = _read_droppers(top, line)
+    arms_ok, steady_arms = _read_steady_arms(top)
+    supports_ok, support_stiffness = _read_supports(top)
+    damping = _read_damping(top)
+    pantograph = _read_pantograph(top)
+    train = _read_train(top)
+    top.close()
+    if errors:
+        raise ConfigError(source, errors)
+    return Scenario(name, description, line, discretisation, contact_wire, messenger_wire,  # type: ignore
+                    droppers, steady_arms, support_stiffness, damping, pantograph, train, text)
+
+
+def scenario_path(name_or_path: str | Path) -> Path:
+    """Resolve a scenario: an existing file path, or the name of a shipped scenario (e.g. 'pantocat')."""
+    path = Path(name_or_path)
+    if path.is_file():
+        return path
+    shipped = importlib.resources.files('catenary_sim.scenarios')
+    candidate = shipped / f'{name_or_path}.yaml'
+    if candidate.is_file():
+        return Path(str(candidate))
+    names = sorted(p.name.removesuffix('.yaml') for p in shipped.iterdir() if p.name.endswith('.yaml'))
+    raise ConfigError(str(name_or_path), [f'no such file, and not a shipped scenario (shipped: {", ".join(names)})'])
+
+
+def load_scenario(name_or_path: str | Path = DEFAULT_SCENARIO) -> Scenario:
+    """Load a scenario file, or a shipped scenario by name; raise ConfigError on any problem."""
+    path = scenario_path(name_or_path)
+    return parse_scenario(path.read_text(encoding='utf-8'), str(path))

@@ -1,0 +1,23 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>catenary_sim</name>
+  <version>0.1.0</version>
+  <description>Pantograph-catenary dynamics for railway current collection: FE catenary, statics,
+    analytical models, central-difference co-simulation; ROS 2 nodes for hardware-in-the-loop testing.</description>
+  <maintainer email="maintainers@users.noreply.catenarysim.example">catenary_sim maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <buildtool_depend>ament_python</buildtool_depend>
+
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

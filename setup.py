@@ -1,0 +1,37 @@
+"""Build script for catenary_sim: a ROS 2 ament_python package that also installs with pip, without ROS."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'catenary_sim'
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    description='Pantograph-catenary dynamics: FE catenary, statics, analytical models, ROS 2 HIL nodes',
+    license='Apache-2.0',
+    python_requires='>=3.10',
+    # The scenario files live in config/ (the ROS convention); catenary_sim/scenarios is a link to it, so
+    # they are also package data and `catenary-sim` finds its embedded defaults however it was installed.
+    packages=find_packages(include=[PACKAGE, PACKAGE + '.*']),
+    package_data={PACKAGE + '.scenarios': ['*.yaml']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        ('share/' + PACKAGE, ['package.xml']),
+        ('share/' + PACKAGE + '/config', glob('config/*.yaml')),
+        ('share/' + PACKAGE + '/launch', glob('launch/*.py')),
+    ],
+    install_requires=[
+        'numpy>=1.24,<3',
+        'scipy>=1.10,<2',
+        'PyYAML>=6.0,<7',
+        'matplotlib>=3.7,<4',
+    ],
+    extras_require={'test': ['pytest>=7.4,<10']},
+    zip_safe=False,
+    entry_points={
+        'console_scripts': [
+            'catenary-sim = catenary_sim.cli:main',
+        ],
+    },
+)
