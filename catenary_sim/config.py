@@ -313,7 +313,7 @@ def _read_line(top: _Section) -> Line | None:
     if analysis is not _MISSING:
         valid = (isinstance(analysis, list) and len(analysis) == 2
                  and all(isinstance(v, int) and not isinstance(v, bool) for v in analysis))
-        if not valid or spans is None or not 1 <= analysis[0] <= analysis[1] <= spans:
+        if not valid or not 1 <= analysis[0] <= analysis[1] <= (spans or analysis[1]):
             limit = f'1 ≤ first ≤ last ≤ {spans}' if spans else '1 ≤ first ≤ last ≤ spans'
             s.error('analysis_spans', f'got {analysis!r}; expected [first, last] span numbers with {limit}')
         else:

@@ -1,0 +1,106 @@
+"""Finite elements of a wire moving vertically: a tensioned string and a tensioned Euler-Bernoulli beam.
+
+Each element type gives, for arrays of element lengths l (m), its element matrices stacked along the first
+axis, its work-equivalent load for a uniform line load q (N/m), and its shape functions. The shape functions
+serve both ways: to read the wire's height at a point and to spread a point force onto the nodes, so the two
+are consistent (virtual work) by construction.
+"""
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+
+class WireElement(Protocol):
+    """What the assembly needs from an element type."""
+
+    dofs_per_node: int
+
+    def stiffness(self, tension: float, bending_stiffness: float, length: Array) -> Array:
+        """Element stiffness matrices (n, k, k) in N/m (and N, N·m for rotational terms)."""
+
+    def mass(self, linear_mass: float, length: Array, lumped: bool) -> Array:
+        """Element mass matrices (n, k, k) in kg (and kg·m, kg·m² for rotational terms)."""
+
+    def load(self, line_load: float, length: Array) -> Array:
+        """Work-equivalent nodal loads (n, k) of a uniform line load (N/m, upward positive)."""
+
+    def shape(self, xi: Array, length: Array) -> Array:
+        """Shape functions (n, k) at local coordinates xi in [0, 1] of elements of the given lengths."""
+
+
+class StringElement:
+    """Two-node string under tension T: the paper's lumped-mass model (Eq. 12) with lumped mass.
+
+    One DOF per node (vertical displacement, m). Bending stiffness is ignored.
+    """
+
+    dofs_per_node = 1
+
+    def stiffness(self, tension: float, bending_stiffness: float, length: Array) -> Array:
+        unit = np.array([[1.0, -1.0], [-1.0, 1.0]])
+        return (tension / length)[:, None, None] * unit
+
+    def mass(self, linear_mass: float, length: Array, lumped: bool) -> Array:
+        pattern = np.eye(2) / 2 if lumped else np.array([[2.0, 1.0], [1.0, 2.0]]) / 6
+        return (linear_mass * length)[:, None, None] * pattern
+
+    def load(self, line_load: float, length: Array) -> Array:
+        return np.outer(line_load * length / 2, np.ones(2))
+
+    def shape(self, xi: Array, length: Array) -> Array:
+        return np.stack([1.0 - xi, xi], axis=1)
+
+
+class BeamElement:
+    """Two-node Euler-Bernoulli beam (EI) under axial tension T, Hermite-cubic.
+
+    DOFs per node: vertical displacement (m) and rotation (rad). Stiffness = bending + geometric (tension)
+    stiffness; the lumped mass is the HRZ diagonal scaling of the consistent one (translations ρl/2,
+    rotations ρl³/78), which keeps rotational inertia for explicit time stepping.
+    """
+
+    dofs_per_node = 2
+
+    def stiffness(self, tension: float, bending_stiffness: float, length: Array) -> Array:
+        l = length[:, None, None]
+        bending = np.array([[12, 6, -12, 6], [6, 4, -6, 2], [-12, -6, 12, -6], [6, 2, -6, 4]], dtype=float)
+        geometric = np.array([[36, 3, -36, 3], [3, 4, -3, -1], [-36, -3, 36, -3], [3, -1, -3, 4]], dtype=float)
+        scale = self._rotation_scaling(length)
+        return (bending_stiffness / l**3 * bending * scale
+                + tension / (30 * l) * geometric * scale)
+
+    def mass(self, linear_mass: float, length: Array, lumped: bool) -> Array:
+        consistent = np.array([[156, 22, 54, -13], [22, 4, 13, -3], [54, 13, 156, -22], [-13, -3, -22, 4]],
+                              dtype=float)
+        matrices = (linear_mass * length / 420)[:, None, None] * consistent * self._rotation_scaling(length)
+        if not lumped:
+            return matrices
+        diagonal = np.einsum('nii->ni', matrices)
+        translation_total = diagonal[:, [0, 2]].sum(axis=1)
+        hrz = diagonal * (linear_mass * length / translation_total)[:, None]
+        return np.einsum('ni,ij->nij', hrz, np.eye(4))
+
+    def load(self, line_load: float, length: Array) -> Array:
+        q, l = line_load, length
+        return np.stack([q * l / 2, q * l**2 / 12, q * l / 2, -q * l**2 / 12], axis=1)
+
+    def shape(self, xi: Array, length: Array) -> Array:
+        return np.stack([1 - 3 * xi**2 + 2 * xi**3,
+                         length * (xi - 2 * xi**2 + xi**3),
+                         3 * xi**2 - 2 * xi**3,
+                         length * (xi**3 - xi**2)], axis=1)
+
+    @staticmethod
+    def _rotation_scaling(length: Array) -> Array:
+        """Factors l^(number of rotational indices) that turn the dimensionless patterns into matrices."""
+        powers = np.array([0, 1, 0, 1])
+        return length[:, None, None] ** (powers[:, None] + powers[None, :])[None]
+
+
+ELEMENTS: dict[str, WireElement] = {'string': StringElement(), 'beam': BeamElement()}
+"""Element types by the name used in a scenario's ``model.wire_element``."""

@@ -1,0 +1,122 @@
+"""Form finding: the dropper lengths that give the contact wire its target presag under gravity.
+
+The classic linear procedure: hold the contact wire at its target heights at the droppers (and at the steady
+arms, and its anchors) and solve it under its own weight and the clamps'; the reactions there are the dropper
+tensions (and steady-arm loads). Then hang the messenger wire from its supports under its own weight and those
+dropper tensions. A dropper's length is the messenger's height minus the contact wire's at its position. The
+dropper masses depend on the lengths, so the two steps repeat until the lengths stop changing.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from catenary_sim.assembly import point_masses
+from catenary_sim.config import Scenario
+from catenary_sim.mesh import CONTACT, MESSENGER, Array, DofNumbering, IntArray, Mesh
+from catenary_sim.units import STANDARD_GRAVITY
+
+LENGTH_TOLERANCE = 1e-12
+"""m: the fixed-point iteration on dropper lengths stops when no length changes by more than this."""
+
+
+class FormFindingError(ValueError):
+    """The target geometry cannot be held by droppers in tension (e.g. a presag too large for the span)."""
+
+
+@dataclass(frozen=True)
+class Form:
+    """The design geometry and the forces that hold it."""
+
+    heights: Array
+    """Full-DOF vector: node heights (m) above the contact wire's support level, and slopes (rad) for beams."""
+    dropper_lengths: Array
+    """m, along the line."""
+    dropper_tensions: Array
+    """N, along the line."""
+    contact_support_reactions: Array
+    """Upward force (N) of each steady arm on the contact wire at the interior supports (empty if none)."""
+    messenger_support_reactions: Array
+    """Upward force (N) of each interior messenger support."""
+
+
+def presag_profile(scenario: Scenario, x_in_span: Array) -> Array:
+    """Target presag (m, downward positive) at positions within a span: parabolic between the end droppers,
+    equal to the scenario's presag at their midpoint, zero outside them."""
+    positions = scenario.droppers.positions_in_span
+    first, last = positions[0], positions[-1]
+    if last == first:
+        return np.zeros_like(x_in_span)
+    shape = 4 * (x_in_span - first) * (last - x_in_span) / (last - first) ** 2
+    return scenario.line.contact_wire_presag * np.clip(shape, 0.0, None)
+
+
+def solve_prescribed(stiffness: sp.csr_matrix, load: Array, prescribed: IntArray, values: Array
+                     ) -> tuple[Array, Array]:
+    """Solve K y = f + r with y fixed to ``values`` at the ``prescribed`` DOFs.
+
+    Returns y and the reactions r at the prescribed DOFs (the forces the constraints apply, N).
+    """
+    size = stiffness.shape[0]
+    free = np.setdiff1d(np.arange(size), prescribed)
+    y = np.zeros(size)
+    y[prescribed] = values
+    k_free = stiffness[free][:, free].tocsc()
+    y[free] = spla.spsolve(k_free, load[free] - stiffness[free][:, prescribed] @ values)
+    reactions = stiffness[prescribed] @ y - load[prescribed]
+    return y, reactions
+
+
+def find_form(scenario: Scenario, mesh: Mesh, dofs: DofNumbering, wire_stiffness: tuple[sp.csr_matrix, ...],
+              wire_gravity: tuple[Array, ...], max_iterations: int = 50) -> Form:
+    """Find the design geometry of a scenario's catenary (see the module docstring)."""
+    line = scenario.line
+    x = mesh.x
+    n_droppers = len(mesh.dropper_nodes)
+    held = [mesh.anchors, mesh.dropper_nodes]
+    if scenario.steady_arms is not None:
+        held.append(mesh.interior_supports)
+    contact_nodes = np.concatenate(held)
+    contact_targets = np.zeros(len(contact_nodes))
+    contact_targets[2:2 + n_droppers] = -presag_profile(scenario, x[mesh.dropper_nodes] % line.span_length)
+    messenger_nodes = mesh.support_nodes
+    messenger_targets = np.full(len(messenger_nodes), line.system_height)
+
+    lengths = np.full(n_droppers, line.system_height)
+    for _ in range(max_iterations):
+        weights = point_masses(scenario, mesh, dofs, lengths) * STANDARD_GRAVITY
+        contact_load = wire_gravity[CONTACT] - weights[_wire_slice(dofs, CONTACT)]
+        y_contact, contact_reactions = solve_prescribed(
+            wire_stiffness[CONTACT], contact_load, dofs.local(contact_nodes), contact_targets)
+        tensions = contact_reactions[2:2 + n_droppers]
+        messenger_load = wire_gravity[MESSENGER] - weights[_wire_slice(dofs, MESSENGER)]
+        np.subtract.at(messenger_load, dofs.local(mesh.dropper_nodes), tensions)
+        y_messenger, messenger_reactions = solve_prescribed(
+            wire_stiffness[MESSENGER], messenger_load, dofs.local(messenger_nodes), messenger_targets)
+        new_lengths = y_messenger[dofs.local(mesh.dropper_nodes)] - y_contact[dofs.local(mesh.dropper_nodes)]
+        converged = np.max(np.abs(new_lengths - lengths)) <= LENGTH_TOLERANCE
+        lengths = new_lengths
+        if converged:
+            break
+    _check(x[mesh.dropper_nodes], lengths, tensions)
+    return Form(heights=np.concatenate([y_messenger, y_contact]), dropper_lengths=lengths,
+                dropper_tensions=tensions, contact_support_reactions=contact_reactions[2 + n_droppers:],
+                messenger_support_reactions=messenger_reactions[1:-1])
+
+
+def _wire_slice(dofs: DofNumbering, wire: int) -> slice:
+    return slice(wire * dofs.per_wire, (wire + 1) * dofs.per_wire)
+
+
+def _check(positions: Array, lengths: Array, tensions: Array) -> None:
+    problems = [f'dropper at x = {p:.2f} m: length {length * 1e3:.1f} mm' for p, length in zip(positions, lengths)
+                if length <= 0]
+    problems += [f'dropper at x = {p:.2f} m: force {t:.1f} N (compression)' for p, t in zip(positions, tensions)
+                 if t <= 0]
+    if problems:
+        raise FormFindingError('the target contact-wire geometry cannot be held by droppers in tension: '
+                               + '; '.join(problems[:5]) + (' …' if len(problems) > 5 else '')
+                               + ' (reduce the presag, or raise the system height)')

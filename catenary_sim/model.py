@@ -1,0 +1,152 @@
+"""The FE model of a catenary in the vertical plane: assembly of a scenario, constraints, contact-wire
+interpolation.
+
+Unknowns are the vertical displacements u (m), and for beam elements the rotations (rad), of the messenger
+and contact-wire nodes measured from the design geometry, the shape the catenary takes under gravity with its
+dropper lengths found for the target presag (catenary_sim.formfinding). The design geometry is in equilibrium
+with gravity and the preloads of droppers, steady arms and spring supports, so the problem
+M ü + C u̇ + K u = f has no gravity term: f holds only the pantograph forces (and, in the dynamics, the
+correction of slack droppers).
+
+Constraints (line-end anchors, rigid messenger supports, rigid droppers) are applied by a transformation
+u_full = T u: the full DOFs number every node of both wires, the reduced ones only the independent DOFs.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from catenary_sim.assembly import Springs, assemble_wire, interpolation_matrix, point_masses
+from catenary_sim.config import Scenario
+from catenary_sim.elements import ELEMENTS, WireElement
+from catenary_sim.formfinding import Form, find_form
+from catenary_sim.mesh import CONTACT, MESSENGER, Array, DofNumbering, IntArray, Mesh, build_mesh
+from catenary_sim.units import STANDARD_GRAVITY
+
+
+@dataclass(frozen=True)
+class CatenaryModel:
+    """The assembled catenary: full and reduced matrices, design geometry, droppers, interpolation."""
+
+    scenario: Scenario
+    mesh: Mesh
+    element: WireElement
+    dofs: DofNumbering
+    form: Form
+    """Design geometry, dropper lengths and the forces that hold it."""
+    stiffness_full: sp.csr_matrix
+    """K on the full DOFs (N/m): wires, elastic droppers, steady arms, spring supports."""
+    mass_full: sp.csr_matrix
+    """M on the full DOFs (kg): wires, clamps, droppers (half to each end), steady arms."""
+    gravity_full: Array
+    """Gravity load on the full DOFs (N, upward positive)."""
+    droppers: Springs
+    """The elastic droppers (none if rigid), preloaded with their design tension (N)."""
+    ground_springs: Springs
+    """Steady arms and spring messenger supports, preloaded with their design reactions (N)."""
+    transform: sp.csr_matrix
+    """T (full × reduced): u_full = T u."""
+
+    @property
+    def n_dofs(self) -> int:
+        """Number of independent (reduced) DOFs."""
+        return self.transform.shape[1]
+
+    def reduce(self, matrix: sp.spmatrix) -> sp.csr_matrix:
+        """Tᵀ A T: a full-DOF matrix on the reduced DOFs."""
+        return (self.transform.T @ matrix @ self.transform).tocsr()
+
+    @property
+    def stiffness(self) -> sp.csr_matrix:
+        """Reduced stiffness matrix K, N/m."""
+        return self.reduce(self.stiffness_full)
+
+    @property
+    def mass(self) -> sp.csr_matrix:
+        """Reduced mass matrix M, kg."""
+        return self.reduce(self.mass_full)
+
+    def damping(self) -> sp.csr_matrix:
+        """Reduced Rayleigh damping C = αM + βK, N·s/m."""
+        d = self.scenario.damping
+        return (d.rayleigh_alpha * self.mass + d.rayleigh_beta * self.stiffness).tocsr()
+
+    def contact_wire_operator(self, points: Array) -> sp.csr_matrix:
+        """W (len(points) × reduced DOFs): the contact wire's uplift at ``points`` (m) is W u (m), and Wᵀ F
+        spreads forces F (N) acting there onto the DOFs with the same interpolation."""
+        full = interpolation_matrix(self.element, self.mesh.x, points, self.dofs(CONTACT, 0), self.dofs.size)
+        return (full @ self.transform).tocsr()
+
+    def full(self, u: Array) -> Array:
+        """Displacements of every full DOF from reduced ones (any trailing shape)."""
+        return self.transform @ u
+
+    def vertical(self, wire: int, u_full: Array) -> Array:
+        """The vertical displacements (m) of one wire's nodes from a full-DOF vector."""
+        return u_full[self.dofs(wire, np.arange(len(self.mesh.x)))]
+
+
+def _constraint_transform(size: int, fixed: IntArray, slaves: IntArray, masters: IntArray) -> sp.csr_matrix:
+    """T mapping reduced DOFs to full ones: fixed DOFs are zero, each slave equals its master."""
+    source = np.arange(size)
+    source[slaves] = masters
+    independent = np.ones(size, dtype=bool)
+    independent[fixed] = False
+    independent[slaves] = False
+    column = np.full(size, -1)
+    column[independent] = np.arange(independent.sum())
+    column = column[source]
+    rows = np.flatnonzero(column >= 0)
+    return sp.csr_matrix((np.ones(len(rows)), (rows, column[rows])), shape=(size, int(independent.sum())))
+
+
+def build_model(scenario: Scenario) -> CatenaryModel:
+    """Assemble the catenary of a scenario, with dropper lengths found for its presag."""
+    line, disc, drop = scenario.line, scenario.discretisation, scenario.droppers
+    mesh = build_mesh(line.span_length, line.spans, drop.positions_in_span, disc.element_length)
+    element = ELEMENTS[disc.wire_element]
+    dofs = DofNumbering(len(mesh.x), element.dofs_per_node)
+    wires = [assemble_wire(element, mesh.x, w.tension, w.bending_stiffness, w.linear_mass,
+                           disc.mass_matrix == 'lumped')
+             for w in (scenario.messenger_wire, scenario.contact_wire)]
+    form = find_form(scenario, mesh, dofs, tuple(w.stiffness for w in wires), tuple(w.gravity for w in wires))
+
+    messenger_at_droppers = dofs(MESSENGER, mesh.dropper_nodes)
+    contact_at_droppers = dofs(CONTACT, mesh.dropper_nodes)
+    if drop.model == 'elastic':
+        stiffness = np.array([drop.stiffness(length) for length in form.dropper_lengths])
+        droppers = Springs(messenger_at_droppers, contact_at_droppers, stiffness, form.dropper_tensions)
+    else:
+        droppers = Springs.empty()
+
+    supports = dofs(MESSENGER, mesh.interior_supports)
+    ground = []
+    if scenario.steady_arms is not None:
+        arms = dofs(CONTACT, mesh.interior_supports)
+        ground.append(Springs(np.full(len(arms), -1), arms, np.full(len(arms), scenario.steady_arms.stiffness),
+                              form.contact_support_reactions))
+    if scenario.messenger_support_stiffness is not None:
+        ground.append(Springs(np.full(len(supports), -1), supports,
+                              np.full(len(supports), scenario.messenger_support_stiffness),
+                              form.messenger_support_reactions))
+    ground_springs = Springs.concatenate(ground)
+
+    masses = point_masses(scenario, mesh, dofs, form.dropper_lengths)
+    stiffness_full = (sp.block_diag([w.stiffness for w in wires]) + droppers.matrix(dofs.size)
+                      + ground_springs.matrix(dofs.size)).tocsr()
+    mass_full = (sp.block_diag([w.mass for w in wires]) + sp.diags(masses)).tocsr()
+    gravity = np.concatenate([w.gravity for w in wires]) - masses * STANDARD_GRAVITY
+
+    fixed = [dofs(MESSENGER, mesh.anchors), dofs(CONTACT, mesh.anchors)]
+    if scenario.messenger_support_stiffness is None:
+        fixed.append(supports)
+    rigid = drop.model == 'rigid'
+    no_ties = np.zeros(0, dtype=int)
+    transform = _constraint_transform(dofs.size, np.concatenate(fixed),
+                                      contact_at_droppers if rigid else no_ties,
+                                      messenger_at_droppers if rigid else no_ties)
+    return CatenaryModel(scenario=scenario, mesh=mesh, element=element, dofs=dofs, form=form,
+                         stiffness_full=stiffness_full, mass_full=mass_full, gravity_full=gravity,
+                         droppers=droppers, ground_springs=ground_springs, transform=transform)

@@ -1,0 +1,26 @@
+"""Shared fixtures: scenarios and models are built once per session (they are immutable)."""
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from catenary_sim.config import Scenario, load_scenario
+from catenary_sim.model import CatenaryModel, build_model
+
+
+@pytest.fixture(scope='session')
+def scenarios() -> dict[str, Scenario]:
+    return {name: load_scenario(name) for name in ('seed_tgv', 'pantocat', 'en50318_2002_like')}
+
+
+@pytest.fixture(scope='session')
+def models(scenarios) -> dict[str, CatenaryModel]:
+    return {name: build_model(s) for name, s in scenarios.items()}
+
+
+def with_spans(scenario: Scenario, spans: int) -> Scenario:
+    """The scenario with an odd number of spans and its central span as the analysis window."""
+    central = spans // 2 + 1
+    line = dataclasses.replace(scenario.line, spans=spans, analysis_spans=(central, central))
+    return dataclasses.replace(scenario, line=line)

@@ -1,0 +1,135 @@
+"""The FE model: element matrices against exact string and beam solutions, assembly, interpolation."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse.linalg as spla
+
+from catenary_sim.assembly import assemble_wire, interpolation_matrix
+from catenary_sim.elements import BeamElement, StringElement
+from catenary_sim.mesh import build_mesh
+
+TENSION, LENGTH, FORCE = 20e3, 60.0, 150.0  # N, m, N: a contact wire span
+
+
+def _pinned_wire_deflection(element, nodes: int, bending_stiffness: float, load_at: float) -> float:
+    """Deflection (m) under a point force at ``load_at`` (m) of one wire pinned at both ends."""
+    x = np.linspace(0.0, LENGTH, nodes)
+    wire = assemble_wire(element, x, TENSION, bending_stiffness, 1.35, lumped=True)
+    k = element.dofs_per_node
+    size = k * nodes
+    free = np.setdiff1d(np.arange(size), [0, size - k])
+    w = interpolation_matrix(element, x, np.array([load_at]), 0, size)
+    load = (w.T.toarray()[:, 0] * FORCE)[free]
+    u = np.zeros(size)
+    u[free] = spla.spsolve(wire.stiffness[free][:, free].tocsc(), load)
+    return float((w @ u)[0])
+
+
+def _string_exact(a: float) -> float:
+    return FORCE * a * (LENGTH - a) / (TENSION * LENGTH)
+
+
+@pytest.mark.parametrize('load_at', [15.0, 30.0, 41.25])
+def test_string_point_load_at_a_node(load_at):
+    # Linear string elements are nodally exact for point loads at nodes: only round-off; the issue's 0.1 %.
+    assert _pinned_wire_deflection(StringElement(), 241, 0.0, load_at) == pytest.approx(
+        _string_exact(load_at), rel=1e-3)
+
+
+@pytest.mark.parametrize('nodes', [241, 481, 1921])
+def test_string_point_load_between_nodes(nodes):
+    # A force between nodes is spread linearly onto the two nodes and read back linearly, which cuts off the
+    # string's kink under the load by (F/T)·ξ(1−ξ)·h (nodal values stay exact): first order in h. The
+    # computed deflection must fall short of the exact one by that much, within 1 % of it (the rest is of
+    # relative order h/l, below 0.5 %), and at h = 0.25/8 m be within the issue's 0.1 % of exact.
+    a = 22.1
+    h = LENGTH / (nodes - 1)
+    xi = (a % h) / h
+    shortfall = _string_exact(a) - _pinned_wire_deflection(StringElement(), nodes, 0.0, a)
+    assert shortfall == pytest.approx(FORCE / TENSION * xi * (1 - xi) * h, rel=1e-2)
+    if nodes == 1921:
+        assert shortfall / _string_exact(a) < 1e-3
+
+
+def test_beam_with_vanishing_bending_stiffness_converges_to_the_string():
+    # Hermite beams cannot follow the string's kink under the load exactly (their slope is continuous), so
+    # the error shrinks with the mesh; with EI → 0 the limit is the string. Each refinement must cut the
+    # error (by at least 1.5×: it is O(h), halving h halves it) and the finest is within 0.1 %.
+    a = 30.0
+    errors = [abs(_pinned_wire_deflection(BeamElement(), n, 1e-9, a) / _string_exact(a) - 1)
+              for n in (31, 61, 121, 241)]
+    assert all(coarse / fine > 1.5 for coarse, fine in zip(errors[:-1], errors[1:]))
+    assert errors[-1] < 1e-3
+
+
+def test_beam_with_bending_converges_under_refinement():
+    # With EI = 195 N·m² the solution has a boundary layer sqrt(EI/T) ≈ 0.1 m at the load; successive
+    # refinements must converge (differences shrinking by ≥ 1.5× each halving), and EI stiffens the wire a
+    # little: deflection below the string's but within 1 % of it (EI/(T a²) is tiny).
+    a = 30.0
+    values = [_pinned_wire_deflection(BeamElement(), n, 195.0, a) for n in (61, 121, 241, 481)]
+    differences = np.abs(np.diff(values))
+    assert all(coarse / fine > 1.5 for coarse, fine in zip(differences[:-1], differences[1:]))
+    assert 0.99 * _string_exact(a) < values[-1] < _string_exact(a)
+
+
+@pytest.mark.parametrize('element', [StringElement(), BeamElement()])
+def test_shape_functions_reproduce_rigid_motion(element):
+    # A uniform vertical translation must be read back exactly at any point (partition of unity): round-off.
+    x = np.linspace(0.0, 10.0, 11)
+    k = element.dofs_per_node
+    u = np.zeros(k * len(x))
+    u[::k] = 0.3
+    points = np.random.default_rng(1).uniform(0, 10, 50)
+    assert np.allclose(interpolation_matrix(element, x, points, 0, len(u)) @ u, 0.3, rtol=0, atol=1e-14)
+
+
+def test_interpolation_refuses_points_off_the_wire():
+    with pytest.raises(ValueError, match='points must lie on the wire'):
+        interpolation_matrix(StringElement(), np.linspace(0, 10, 11), np.array([10.5]), 0, 11)
+
+
+@pytest.mark.parametrize('name', ['seed_tgv', 'pantocat', 'en50318_2002_like'])
+def test_force_and_height_use_one_interpolation(models, name):
+    # Maxwell-Betti reciprocity: the uplift at x1 due to a force at x2 equals the uplift at x2 due to the
+    # same force at x1 only if the force is spread with the transpose of the height read-out (and K is
+    # symmetric). Positions off the nodes. Round-off of the sparse solves only.
+    model = models[name]
+    start = (model.scenario.line.analysis_spans[0] - 1) * model.scenario.line.span_length
+    w = model.contact_wire_operator(start + np.array([3.1, 17.37, 29.9]))
+    flexibility = w @ spla.spsolve(model.stiffness.tocsc(), w.T.toarray())
+    assert np.allclose(flexibility, flexibility.T, rtol=1e-9, atol=0)
+
+
+@pytest.mark.parametrize('name', ['seed_tgv', 'pantocat'])
+def test_reduced_matrices_are_symmetric_and_positive_definite(models, name):
+    model = models[name]
+    k, m = model.stiffness, model.mass
+    assert abs(k - k.T).max() < 1e-9 * abs(k).max()
+    assert abs(m - m.T).max() < 1e-12 * abs(m).max()
+    # the smallest eigenvalue of K is positive: every mode is held (anchors, supports, droppers)
+    smallest = spla.eigsh(k.tocsc(), k=1, sigma=0, which='LM', return_eigenvectors=False)[0]
+    assert smallest > 0
+
+
+def test_mass_matrix_holds_all_the_mass(models):
+    # Lumped and consistent matrices carry the same total mass: sum over translational DOFs of M·1.
+    model = models['pantocat']
+    s = model.scenario
+    translation = np.zeros(model.dofs.size)
+    translation[::model.dofs.dofs_per_node] = 1.0
+    total = translation @ model.mass_full @ translation
+    wires = (s.contact_wire.linear_mass + s.messenger_wire.linear_mass) * s.line.length
+    droppers = len(model.mesh.dropper_nodes)
+    clamps = droppers * (s.droppers.messenger_clamp_mass + s.droppers.contact_clamp_mass)
+    dropper_mass = s.droppers.linear_mass * model.form.dropper_lengths.sum()
+    arms = (s.line.spans - 1) * s.steady_arms.mass
+    assert total == pytest.approx(wires + clamps + dropper_mass + arms, rel=1e-12)  # exact sums, round-off
+
+
+def test_mesh_has_nodes_at_supports_and_droppers():
+    mesh = build_mesh(55.0, 3, (4.5, 10.25, 50.5), 0.25)
+    assert np.allclose(mesh.x[mesh.support_nodes], [0, 55, 110, 165])
+    assert np.allclose(mesh.x[mesh.dropper_nodes], np.add.outer([0, 55, 110], [4.5, 10.25, 50.5]).ravel())
+    assert np.diff(mesh.x).max() <= 0.25 + 1e-12
