@@ -36,7 +36,3 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ConfigError as error:
         print(f'catenary-sim: {error}', file=sys.stderr)
         return 2
-
-
-if __name__ == '__main__':
-    sys.exit(main())

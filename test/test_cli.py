@@ -1,0 +1,45 @@
+"""The ``catenary-sim`` command line, end to end through its entry point."""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from catenary_sim.cli import main
+
+
+def test_statics_writes_table_json_and_png(tmp_path, capsys):
+    out = tmp_path / 'seed.json'
+    png = tmp_path / 'seed.png'
+    assert main(['statics', 'seed_tgv', '--json', str(out), '--plot', str(png)]) == 0
+    printed = capsys.readouterr().out
+    assert 'uniformity u' in printed and 'gravity check' in printed
+    report = json.loads(out.read_text())
+    assert len(report['positions_m']) == 253  # 63 m at 0.25 m, both supports included
+    assert report['presag_error_m'] < 1e-4
+    assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+
+
+def test_statics_default_is_pantocat(capsys):
+    assert main(['statics', '--step', '5']) == 0
+    assert capsys.readouterr().out.startswith('pantocat: span 10')
+
+
+def test_bad_scenario_is_reported_not_raised(tmp_path, capsys):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('name: x\nline: {spans: 0}\n')
+    assert main(['statics', str(bad)]) == 2
+    message = capsys.readouterr().err
+    assert 'errors in' in message and 'line.spans: got 0; expected an integer ≥ 1' in message
+
+
+def test_bad_sweep_option_is_reported(capsys):
+    with pytest.raises(SystemExit, match='span: got 99'):
+        main(['statics', 'seed_tgv', '--span', '99'])
+
+
+def test_mathieu_from_a_scenario(capsys):
+    assert main(['analytic', 'mathieu', '--config', 'seed_tgv']) == 0
+    printed = capsys.readouterr().out
+    # K and eps are taken from the statics: seed_tgv's u = 0.516 (see test_statics); printed to 3 digits.
+    assert 'eps = 0.516' in printed and 'resonant V0 (Eq. 7)' in printed
