@@ -11,10 +11,11 @@ setup(
     description='Pantograph-catenary dynamics: FE catenary, statics, analytical models, ROS 2 HIL nodes',
     license='Apache-2.0',
     python_requires='>=3.10',
-    # The scenario files live in config/ (the ROS convention); catenary_sim/scenarios is a link to it, so
-    # they are also package data and `catenary-sim` finds its embedded defaults however it was installed.
+    # The scenarios live in config/ (the ROS convention) and the message definitions in msg_defs/msg (the
+    # interface package); catenary_sim/scenarios and catenary_sim/msg link to them, so both are also package
+    # data and the package finds its embedded defaults and message types however it was installed.
     packages=find_packages(include=[PACKAGE, PACKAGE + '.*']),
-    package_data={PACKAGE + '.scenarios': ['*.yaml']},
+    package_data={PACKAGE: ['scenarios/*.yaml', 'msg/*.msg']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),

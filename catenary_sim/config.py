@@ -504,7 +504,7 @@ def scenario_path(name_or_path: str | Path) -> Path:
     path = Path(name_or_path)
     if path.is_file():
         return path
-    shipped = importlib.resources.files('catenary_sim.scenarios')
+    shipped = importlib.resources.files('catenary_sim') / 'scenarios'
     candidate = shipped / f'{name_or_path}.yaml'
     if candidate.is_file():
         return Path(str(candidate))

@@ -8,6 +8,8 @@ find_package(std_msgs REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Uplift.msg"
   "msg/ContactForce.msg"
+  "msg/CatenaryState.msg"
+  "msg/LockstepStatus.msg"
   DEPENDENCIES std_msgs
 )
 

@@ -1,0 +1,176 @@
+"""The catenary in time: the FE model advanced by a stepper, loaded by contact forces at moving points.
+
+One exchange step Δtₓ at a time (the lock-step of DESIGN §4): the contact forces of the step are held over
+it while the contact points move on at the train speed, the catenary sub-stepping with its own stable Δt.
+Tension-only droppers act through the nonlinear force g(u) = Bᵀ min(P + k B u, 0) (P the preload, k the
+stiffness, B u the elongation): zero while a dropper is in tension, and the removal of its force once slack.
+"""
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from catenary_sim.mesh import CONTACT, Array, IntArray
+from catenary_sim.model import CatenaryModel
+from catenary_sim.statics import StaticSolver
+from catenary_sim.steppers import EXPLICIT, NonlinearForce, SecondOrderSystem, StepError, make_stepper, stable_step
+
+STABILITY_MARGIN = 0.9
+"""Fraction of the stable step an explicit scheme uses when the catenary step is chosen automatically."""
+
+
+def exchange_step_ns(exchange_step: float) -> int:
+    """Δtₓ in whole nanoseconds (time stamps are exact integers k·Δtₓ); refuses a step that is not."""
+    nanoseconds = round(exchange_step * 1e9)
+    if nanoseconds <= 0 or abs(nanoseconds - exchange_step * 1e9) > 1e-6:
+        raise StepError(f'exchange step: got {exchange_step!r} s; expected a positive whole number of '
+                        'nanoseconds')
+    return nanoseconds
+
+
+def slack_dropper_force(model: CatenaryModel) -> NonlinearForce | None:
+    """g(u, out) for the model's tension-only droppers (None if there are none)."""
+    springs = model.droppers
+    if not model.scenario.droppers.tension_only or len(springs.lower) == 0:
+        return None
+    elongation = (springs.elongation_operator(model.dofs.size) @ model.transform).tocsr()
+    reduced = ContactPoints.reduced_index(model)
+    upper, lower = reduced[springs.upper], reduced[springs.lower]
+    preload, stiffness = springs.preload, springs.stiffness
+
+    def add_force(u: Array, out: Array) -> None:
+        tension = preload + stiffness * (elongation @ u)
+        slack = np.flatnonzero(tension < 0.0)
+        if slack.size:                     # Bᵀ t on the slack droppers: + at the messenger, − at the wire
+            out[upper[slack]] += tension[slack]
+            out[lower[slack]] -= tension[slack]
+
+    return add_force
+
+
+@dataclass(frozen=True)
+class WireState:
+    """The contact wire at the contact points: height above its support level (m) and velocity (m/s)."""
+
+    height: Array
+    velocity: Array
+
+
+class ContactPoints:
+    """Maps a point on the contact wire to reduced DOFs and shape-function weights: the same interpolation
+    as CatenaryModel.contact_wire_operator, evaluated for one point at a time without building a matrix."""
+
+    def __init__(self, model: CatenaryModel):
+        self.model = model
+        k = model.element.dofs_per_node
+        self._x = model.mesh.x
+        self._nodes = list(model.mesh.x)
+        self._local = model.dofs(CONTACT, 0) + np.arange(2 * k)
+        self._k = k
+        self.reduced_of_full = self.reduced_index(model)
+        self._design = model.form.heights
+
+    @staticmethod
+    def reduced_index(model: CatenaryModel) -> IntArray:
+        """For each full DOF its reduced DOF (T has one 1 per row), or −1 where the DOF is fixed."""
+        reduced = np.full(model.dofs.size, -1)
+        rows, cols = model.transform.nonzero()
+        reduced[rows] = cols
+        return reduced
+
+    def weights(self, position: float) -> tuple[IntArray, Array, float]:
+        """Reduced DOFs, weights, and the design height (m) of the contact wire at ``position`` (m)."""
+        x = self._x
+        if not x[0] <= position <= x[-1]:
+            raise ValueError(f'contact point: got x = {position:g} m; it must lie on the line, '
+                             f'{x[0]:g} m ≤ x ≤ {x[-1]:g} m')
+        element = min(bisect.bisect_right(self._nodes, position) - 1, len(x) - 2)
+        length = x[element + 1] - x[element]
+        shape = self.model.element.shape(np.array([(position - x[element]) / length]), np.array([length]))[0]
+        full = self._local + self._k * element
+        design = float(shape @ self._design[full])
+        reduced = self.reduced_of_full[full]
+        keep = reduced >= 0
+        return reduced[keep], shape[keep], design
+
+
+class CatenaryDynamics:
+    """The catenary advanced one exchange step at a time under contact forces at moving points."""
+
+    def __init__(self, model: CatenaryModel, scheme: str, exchange_step: float, speed: float,
+                 time_step: float | None = None):
+        self.model = model
+        self.speed = speed
+        self.exchange_step = exchange_step
+        damping = model.scenario.damping
+        self.system = SecondOrderSystem(model.mass, model.stiffness, damping.rayleigh_alpha,
+                                        damping.rayleigh_beta, nonlinear=slack_dropper_force(model))
+        self.stable_step = stable_step(self.system, scheme) if scheme in EXPLICIT else math.inf
+        if time_step is None:
+            limit = min(exchange_step, STABILITY_MARGIN * self.stable_step)
+            self.substeps = math.ceil(exchange_step / limit - 1e-9)
+        else:
+            self.substeps = round(exchange_step / time_step)
+            if self.substeps < 1 or abs(self.substeps * time_step - exchange_step) > 1e-12 * exchange_step:
+                raise StepError(f'catenary time step: got {time_step} s; it must divide the exchange step '
+                                f'{exchange_step} s into whole sub-steps')
+        self.time_step = exchange_step / self.substeps
+        self.stepper = make_stepper(scheme, self.system, self.time_step)
+        self.points = ContactPoints(model)
+        self._force = np.zeros(model.n_dofs)
+
+    def start(self, positions: Array, forces: Array) -> None:
+        """Start at rest in the static deflection under ``forces`` (N) at ``positions`` (m)."""
+        operator = self.model.contact_wire_operator(positions)
+        load = operator.T @ np.asarray(forces, dtype=float)
+        u, _ = StaticSolver(self.model).solve(load)
+        self._set_force(positions, forces)
+        self.stepper.start(u[:, 0], np.zeros(self.model.n_dofs), self._force)
+        self._clear_force()
+
+    @property
+    def time(self) -> float:
+        """Simulation time (s) of the current state."""
+        return self.stepper.state.step * self.time_step
+
+    def wire_state(self, positions: Array) -> WireState:
+        """Height (m) and velocity (m/s) of the contact wire at ``positions`` (m) now."""
+        state = self.stepper.state
+        heights, velocities = [], []
+        for position in positions:
+            dofs, weights, design = self.points.weights(position)
+            heights.append(design + weights @ state.u[dofs])
+            velocities.append(weights @ state.v[dofs])
+        return WireState(np.array(heights), np.array(velocities))
+
+    def advance(self, positions: Array, forces: Array) -> None:
+        """One exchange step: the contact forces (N) held while the points move on from ``positions`` (m).
+
+        In each sub-step the force acts at the point's position at the middle of the sub-step (midpoint
+        rule), which keeps the moving load second order in the time step.
+        """
+        for substep in range(self.substeps):
+            self._set_force(positions + self.speed * (substep + 0.5) * self.time_step, forces)
+            self.stepper.advance(self._force)
+            self._clear_force()
+
+    def contact_wire_displacement(self, nodes: IntArray) -> Array:
+        """Current vertical displacement (m) of contact-wire nodes from the design geometry."""
+        reduced = self.points.reduced_of_full[self.model.dofs(CONTACT, nodes)]
+        displacement = self.stepper.state.u[np.maximum(reduced, 0)]
+        displacement[reduced < 0] = 0.0
+        return displacement
+
+    def _set_force(self, positions: Array, forces: Array) -> None:
+        self._touched = []
+        for position, force in zip(positions, forces):
+            dofs, weights, _ = self.points.weights(float(position))
+            np.add.at(self._force, dofs, weights * force)
+            self._touched.append(dofs)
+
+    def _clear_force(self) -> None:
+        for dofs in self._touched:
+            self._force[dofs] = 0.0

@@ -1,0 +1,127 @@
+"""A lumped-mass pantograph and its contact with the wire (penalty or kinematic), one exchange step at a time.
+
+Coordinates z (m) are the masses' displacements from the pantograph's static equilibrium under its static
+uplift F0 with the contact force equal to F0. In them the equations are M z̈ + C ż + K z = e_head (F0 − P),
+P the contact force; for one mass without suspension this is the paper's Eq. 13, M Ÿ = P0 − P. The head's
+height (m, in the wire's frame: above the contact wire's height at the supports) is reference + z_head.
+
+Contact (unilateral: P ≥ 0, separation when it would be negative):
+- ``penalty``: P = k_c · max(0, head height − wire height), k_c the scenario's contact stiffness.
+- ``kinematic`` (the paper's option): while in contact the head follows the wire; P is what the head's
+  equation needs for the wire's acceleration, P = F0 − (K z + C ż)_head − m_head a_wire. When that is
+  negative the head flies free (P = 0) until it meets the wire again, where it takes the wire's velocity.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from catenary_sim.config import Pantograph
+from catenary_sim.steppers import SecondOrderSystem, Stepper, make_stepper, stable_step
+
+CONTACT_MODELS = ('penalty', 'kinematic')
+HEAD = 0
+
+
+def pantograph_system(config: Pantograph) -> SecondOrderSystem:
+    """M (kg), K (N/m) and dampers C (N·s/m) of the chain head → … → roof."""
+    n = len(config.masses)
+
+    def chain(values: tuple[float, ...]) -> sp.csr_matrix:
+        matrix = np.zeros((n, n))
+        for i, value in enumerate(values):
+            matrix[i, i] += value
+            if i + 1 < n:
+                matrix[i + 1, i + 1] += value
+                matrix[i, i + 1] -= value
+                matrix[i + 1, i] -= value
+        return sp.csr_matrix(matrix)
+
+    return SecondOrderSystem(mass=sp.diags(np.array(config.masses)).tocsr(), stiffness=chain(config.stiffnesses),
+                             damping=chain(config.dampings))
+
+
+@dataclass(frozen=True)
+class ContactState:
+    """What a pantograph answers for one exchange step."""
+
+    force: float
+    """Contact force on the wire, N, upward positive; 0 when separated."""
+    in_contact: bool
+    head_height: float
+    """m, same frame as the wire height."""
+    head_velocity: float
+    """m/s, upward positive."""
+
+
+class PantographDynamics:
+    """One pantograph: computes the contact force of a step from the wire under it, then advances the step.
+
+    ``exchange_step`` (s) is split into equal sub-steps of the chosen scheme, each at most half its stable
+    step. The head starts in static equilibrium at the wire it first meets: its reference height (z = 0) is
+    set by the first wire height it is given, raised by F0/k_c for penalty contact so that the first
+    contact force is the static uplift F0.
+    """
+
+    def __init__(self, config: Pantograph, speed: float, scheme: str, exchange_step: float,
+                 contact: str = 'penalty'):
+        if contact not in CONTACT_MODELS:
+            raise ValueError(f'contact: got {contact!r}; expected one of {", ".join(CONTACT_MODELS)}')
+        self.config = config
+        self.contact = contact
+        self.static_uplift = config.static_uplift(speed)
+        self.reference_height: float | None = None
+        self.exchange_step = exchange_step
+        system = pantograph_system(config)
+        limit = stable_step(system, scheme) if scheme != 'newmark' else math.inf
+        self.substeps = max(1, math.ceil(exchange_step / (0.5 * limit))) if math.isfinite(limit) and limit > 0 \
+            else 1
+        self.stepper: Stepper = make_stepper(scheme, system, exchange_step / self.substeps,
+                                             check_stability=scheme != 'euler')
+        self._head_force = np.zeros(system.size)
+        self._in_contact = True
+        self._wire_velocity: float | None = None
+        self.stepper.start(np.zeros(system.size), np.zeros(system.size), self._head_force)
+
+    @property
+    def head_height(self) -> float:
+        assert self.reference_height is not None, 'the head height is known once the wire has been met'
+        return self.reference_height + float(self.stepper.state.u[HEAD])
+
+    @property
+    def head_velocity(self) -> float:
+        return float(self.stepper.state.v[HEAD])
+
+    def contact_force(self, wire_height: float, wire_velocity: float) -> ContactState:
+        """The contact force (N) for this step from the wire's height (m) and velocity (m/s) under the head."""
+        if self.reference_height is None:
+            penetration = self.static_uplift / self.config.contact_stiffness if self.contact == 'penalty' else 0.0
+            self.reference_height = wire_height + penetration
+        if self.contact == 'penalty':
+            force = self.config.contact_stiffness * max(0.0, self.head_height - wire_height)
+        else:
+            force = self._kinematic_force(wire_height, wire_velocity)
+        self._in_contact = force > 0.0
+        return ContactState(force, self._in_contact, self.head_height, self.head_velocity)
+
+    def _kinematic_force(self, wire_height: float, wire_velocity: float) -> float:
+        previous, self._wire_velocity = self._wire_velocity, wire_velocity
+        if not self._in_contact and self.head_height < wire_height:
+            return 0.0
+        state = self.stepper.state
+        state.u[HEAD] = wire_height - self.reference_height
+        state.v[HEAD] = wire_velocity
+        wire_acceleration = 0.0 if previous is None else (wire_velocity - previous) / self.exchange_step
+        system = self.stepper.system
+        spring = float((system.stiffness @ state.u + system.damping @ state.v)[HEAD])
+        force = self.static_uplift - spring - self.config.masses[HEAD] * wire_acceleration
+        return max(force, 0.0)
+
+    def advance(self, force: float) -> None:
+        """Advance one exchange step with the contact force ``force`` (N) held."""
+        self._head_force[HEAD] = self.static_uplift - force
+        for _ in range(self.substeps):
+            self.stepper.advance(self._head_force)

@@ -1,0 +1,131 @@
+"""Recording a run: a rosbag2 directory (metadata.yaml + one .mcap, ros2msg schemas, CDR data) written in
+the background, and the series the statistics need, collected from the same messages in memory or read back
+from a bag, by one code path (``SeriesCollector``).
+
+The scenario's YAML text goes into the bag's custom data (metadata.yaml and the MCAP file's ``rosbag2``
+metadata record), so a bag alone reproduces its run.
+"""
+from __future__ import annotations
+
+import queue
+import re
+import threading
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rosbags.highlevel import AnyReader
+from rosbags.rosbag2 import StoragePlugin, Writer
+
+from catenary_sim import messages as m
+from catenary_sim.statistics import ForceSeries
+
+SCENARIO_KEY = 'catenary_sim.scenario'
+SETTINGS_KEY = 'catenary_sim.settings'
+_PANTOGRAPH_TOPIC = re.compile(r'^/pantograph_(\d+)/(uplift|contact_force)$')
+
+
+class SeriesCollector:
+    """Collects, from exchanged messages, what the statistics need: per pantograph and step the position
+    and the contact force, and the uplift at the supports."""
+
+    def __init__(self) -> None:
+        self.positions: dict[int, dict[int, float]] = defaultdict(dict)
+        self.forces: dict[int, dict[int, tuple[float, bool]]] = defaultdict(dict)
+        self.supports: dict[int, np.ndarray] = {}
+        self.support_positions = np.zeros(0)
+
+    def add(self, topic: str, message: Any) -> None:
+        """Take one message (any topic; those not needed are ignored)."""
+        match = _PANTOGRAPH_TOPIC.match(topic)
+        if match and match.group(2) == 'uplift':
+            self.positions[int(match.group(1))][message.step] = message.position
+        elif match:
+            self.forces[int(match.group(1))][message.step] = (message.force, message.in_contact)
+        elif topic == '/catenary/supports':
+            self.supports[message.step] = np.asarray(message.uplift)
+            self.support_positions = np.asarray(message.position)
+
+    @property
+    def pantographs(self) -> list[int]:
+        return sorted(self.forces)
+
+    def series(self, index: int, exchange_step: float) -> ForceSeries:
+        """Pantograph ``index``'s series over the steps it answered (time in s from the step index)."""
+        forces = self.forces[index]
+        steps = np.array(sorted(forces))
+        positions = self.positions[index]
+        support_rows = [self.supports.get(int(k), np.full(len(self.support_positions), np.nan)) for k in steps]
+        return ForceSeries(
+            time=steps * exchange_step,
+            position=np.array([positions[k] for k in steps]),
+            force=np.array([forces[k][0] for k in steps]),
+            support_positions=self.support_positions,
+            support_uplift=np.array(support_rows).reshape(len(steps), len(self.support_positions)))
+
+
+class BagRecorder:
+    """Writes messages to a rosbag2 MCAP directory from a background thread, so the loop never waits on I/O.
+
+    ``close`` (also on error or interrupt, via the context manager) drains the queue and finalises the
+    bag: it is always left closed and readable.
+    """
+
+    def __init__(self, directory: Path, custom_data: dict[str, str]):
+        self.directory = Path(directory)
+        self._writer = Writer(self.directory, version=9, storage_plugin=StoragePlugin.MCAP)
+        for key, value in custom_data.items():
+            self._writer.set_custom_data(key, value)
+        self._writer.open()
+        self._connections: dict[str, Any] = {}
+        self._queue: queue.Queue[tuple[str, str, Any, int] | None] = queue.Queue()
+        self._error: BaseException | None = None
+        self.count = 0
+        self._thread = threading.Thread(target=self._drain, name='bag-writer', daemon=True)
+        self._thread.start()
+
+    def write(self, topic: str, msgtype: str, message: Any, stamp_ns: int) -> None:
+        """Queue one message for writing (returns at once)."""
+        if self._error is not None:
+            raise RuntimeError(f'the bag writer failed: {self._error}') from self._error
+        self._queue.put((topic, msgtype, message, stamp_ns))
+        self.count += 1
+
+    def _drain(self) -> None:
+        store = m.typestore()
+        while (item := self._queue.get()) is not None:
+            topic, msgtype, message, stamp = item
+            try:
+                connection = self._connections.get(topic)
+                if connection is None:
+                    connection = self._writer.add_connection(topic, msgtype, typestore=store)
+                    self._connections[topic] = connection
+                self._writer.write(connection, stamp, store.serialize_cdr(message, msgtype))
+            except BaseException as error:  # keep draining; the loop hears of it at its next write
+                self._error = error
+
+    def close(self) -> None:
+        """Write everything queued and finalise the bag (metadata.yaml, MCAP summary and footer)."""
+        if self._thread.is_alive():
+            self._queue.put(None)
+            self._thread.join()
+        self._writer.close()
+
+    def __enter__(self) -> BagRecorder:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def read_bag(directory: Path) -> tuple[SeriesCollector, dict[str, str]]:
+    """The series of a recorded run and its custom data (scenario text, settings)."""
+    collector = SeriesCollector()
+    with AnyReader([Path(directory)], default_typestore=m.typestore()) as reader:
+        wanted = [c for c in reader.connections
+                  if _PANTOGRAPH_TOPIC.match(c.topic) or c.topic == '/catenary/supports']
+        for connection, _, raw in reader.messages(connections=wanted):
+            collector.add(connection.topic, reader.deserialize(raw, connection.msgtype))
+        custom = dict(reader.readers[0].metadata.get('custom_data') or {})
+    return collector, custom

@@ -1,0 +1,130 @@
+"""A whole run in one process: the catenary and pantograph nodes lock-stepped over the in-process transport,
+recorded to a rosbag2 directory, summarised in ``summary.json`` beside it.
+
+An interrupted run (KeyboardInterrupt: Ctrl-C, or SIGTERM turned into one by the command line) still closes
+its bag and writes a summary marked incomplete, with the step it stopped at.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from catenary_sim import __version__
+from catenary_sim.config import Scenario
+from catenary_sim.model import build_model
+from catenary_sim.nodes.catenary import CatenaryNode
+from catenary_sim.nodes.pantograph import PantographNode
+from catenary_sim.recording import SCENARIO_KEY, SETTINGS_KEY, BagRecorder, SeriesCollector
+from catenary_sim.simulation import CatenarySide, RunSettings, make_pantographs
+from catenary_sim.statistics import contact_statistics
+from catenary_sim.transport.inprocess import InProcessTransport
+from catenary_sim.units import KMH
+
+Progress = Callable[[int, int], None]
+"""progress(step, steps)"""
+
+
+class LockstepStalled(RuntimeError):
+    """No message is in flight but the run is not finished: a peer is missing."""
+
+
+@dataclass(frozen=True)
+class RunResult:
+    directory: Path
+    summary: dict[str, Any]
+
+
+def pantograph_statistics(collector: SeriesCollector, exchange_step: float, window: tuple[float, float]
+                          ) -> list[dict[str, Any]]:
+    """Per pantograph: the statistics after the 20 Hz low-pass, and the raw ones under 'raw'."""
+    result = []
+    for index in collector.pantographs:
+        series = collector.series(index, exchange_step)
+        entry: dict[str, Any] = {'index': index, **contact_statistics(series, window).as_dict()}
+        entry['raw'] = contact_statistics(series, window, cutoff=None).as_dict()
+        result.append(entry)
+    return result
+
+
+def run_in_process(scenario: Scenario, settings: RunSettings, directory: Path,
+                   progress: Progress | None = None) -> RunResult:
+    """Run ``scenario`` with ``settings``, record into ``directory`` (must not exist) and summarise."""
+    directory = Path(directory)
+    if directory.exists():
+        raise FileExistsError(f'--out: {directory} exists; a run writes a new directory (remove it or choose '
+                              'another)')
+    started = time.perf_counter()
+    model = build_model(scenario)
+    side = CatenarySide(model, settings)
+    transport = InProcessTransport()
+    collector = SeriesCollector()
+    custom = {SCENARIO_KEY: scenario.source_text, SETTINGS_KEY: json.dumps(dataclasses.asdict(settings))}
+    stopped: str | None = None
+    failure: Exception | None = None
+    with BagRecorder(directory, custom) as bag:
+        def record(topic: str, msgtype: str, message: Any, stamp_ns: int) -> None:
+            bag.write(topic, msgtype, message, stamp_ns)
+            collector.add(topic, message)
+
+        node = CatenaryNode(side, transport, record)
+        pantographs = [PantographNode(i, p, transport) for i, p in enumerate(make_pantographs(scenario, settings))]
+        setup = time.perf_counter() - started
+        try:
+            node.start()
+            while not node.finished:
+                if transport.spin_once(max_messages=2000) == 0:
+                    raise LockstepStalled(f'lock-step stalled at step {node.step}: no message in flight')
+                if progress:
+                    progress(node.step, side.steps)
+        except KeyboardInterrupt:
+            stopped = 'interrupted (Ctrl-C or SIGTERM)'
+        except Exception as error:
+            stopped, failure = f'{type(error).__name__}: {error}', error
+        wall = time.perf_counter() - started
+        summary = _summary(scenario, settings, side, node, collector, wall, setup, bag.count, stopped)
+        summary['pantograph_dropped'] = [p.counts for p in pantographs]
+    (directory / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
+    if failure is not None:
+        raise failure
+    return RunResult(directory, summary)
+
+
+def _summary(scenario: Scenario, settings: RunSettings, side: CatenarySide, node: CatenaryNode,
+             collector: SeriesCollector, wall: float, setup: float, messages: int, stopped: str | None
+             ) -> dict[str, Any]:
+    window = scenario.line.analysis_window
+    complete = stopped is None
+    try:
+        statistics = pantograph_statistics(collector, settings.exchange_step, window)
+    except ValueError as problem:   # an interrupted run may not have reached the window
+        statistics = [{'index': i, 'error': str(problem)} for i in collector.pantographs]
+    simulated = node.step * settings.exchange_step
+    return {
+        'complete': complete,
+        'stopped_at_step': None if complete else node.step,
+        'reason': stopped,
+        'scenario': scenario.name,
+        'speed_kmh': settings.speed / KMH,
+        'stepper': settings.stepper,
+        'contact': settings.contact,
+        'exchange_step_s': settings.exchange_step,
+        'catenary_time_step_s': side.dynamics.time_step,
+        'time_steps': node.step * side.dynamics.substeps,
+        'exchange_steps': node.step,
+        'analysis_window_m': list(window),
+        'pantograph_spacing_m': settings.spacing,
+        'dofs': side.model.n_dofs,
+        'pantographs': statistics,
+        'lockstep_dropped': dict(node.counts),
+        'recorded_messages': messages,
+        'wall_s': wall,
+        'setup_s': setup,
+        'simulated_s': simulated,
+        'real_time_factor': simulated / (wall - setup) if wall > setup else None,
+        'version': __version__,
+    }

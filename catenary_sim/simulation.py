@@ -1,0 +1,158 @@
+"""A run: the catenary and its pantographs, their settings, and the exchange of one lock-step.
+
+``exchange`` is the monolithic form of one exchange step k (DESIGN §4): the catenary gives the wire
+state under each pantograph at t_k, each pantograph answers its contact force for step k and advances with it
+held, and the catenary advances with all of them held. The lock-step nodes (catenary_sim.nodes) perform the
+same calls in the same order on the same objects, message by message, so both give identical numbers.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from catenary_sim.config import Scenario
+from catenary_sim.dynamics import CatenaryDynamics, WireState, exchange_step_ns
+from catenary_sim.mesh import Array
+from catenary_sim.model import CatenaryModel
+from catenary_sim.pantograph import CONTACT_MODELS, ContactState, PantographDynamics
+from catenary_sim.steppers import STEPPERS
+
+DEFAULT_EXCHANGE_STEP = 1e-3
+"""s: the lock-step exchange step Δtₓ (DESIGN §4)."""
+
+
+class RunError(ValueError):
+    """Run settings that do not fit the scenario (speed, pantographs off the line, ...)."""
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """How a scenario is run. Speeds in m/s, positions and spacing in m, steps in s."""
+
+    speed: float
+    pantographs: int
+    spacing: float
+    stepper: str = 'central-difference'
+    exchange_step: float = DEFAULT_EXCHANGE_STEP
+    catenary_time_step: float | None = None
+    """None: the largest stable sub-step (with a margin) that divides the exchange step."""
+    contact: str = 'penalty'
+    start: float | None = None
+    """Position of the last pantograph at t = 0; None: the start of the second span."""
+    end: float | None = None
+    """The run stops when the last pantograph reaches it; None: the end of the analysis window."""
+
+    @classmethod
+    def from_scenario(cls, scenario: Scenario, **overrides: object) -> RunSettings:
+        """The scenario's train, with any field overridden (None values are ignored)."""
+        train = scenario.train
+        values = dict(speed=train.speed, pantographs=train.pantographs, spacing=train.spacing)
+        values.update({k: v for k, v in overrides.items() if v is not None})
+        return cls(**values)  # type: ignore[arg-type]
+
+
+def check_settings(scenario: Scenario, settings: RunSettings) -> list[str]:
+    """Problems with run settings on a scenario, one sentence each, naming the setting and the value."""
+    line = scenario.line
+    problems = []
+    if not settings.speed > 0:
+        problems.append(f'speed: got {settings.speed} m/s; expected a speed > 0 m/s')
+    if settings.pantographs < 1:
+        problems.append(f'pantographs: got {settings.pantographs}; expected at least 1')
+    if settings.pantographs > 1 and not settings.spacing > 0:
+        problems.append(f'spacing: got {settings.spacing} m; {settings.pantographs} pantographs need a '
+                        'spacing > 0 m')
+    if settings.stepper not in STEPPERS:
+        problems.append(f'stepper: got {settings.stepper!r}; expected one of {", ".join(STEPPERS)}')
+    if settings.contact not in CONTACT_MODELS:
+        problems.append(f'contact: got {settings.contact!r}; expected one of {", ".join(CONTACT_MODELS)}')
+    start, end = run_span(scenario, settings)
+    train_length = (settings.pantographs - 1) * settings.spacing
+    if start < 0 or end <= start:
+        problems.append(f'start/end: the last pantograph would run from {start:g} m to {end:g} m; expected '
+                        f'0 ≤ start < end ≤ {line.length:g} m')
+    if end + train_length > line.length:
+        problems.append(f'pantographs: the leading pantograph would reach x = {end + train_length:g} m, past '
+                        f'the end of the line at {line.length:g} m ({settings.pantographs} pantographs '
+                        f'{settings.spacing:g} m apart); shorten the train or the run')
+    return problems
+
+
+def run_span(scenario: Scenario, settings: RunSettings) -> tuple[float, float]:
+    """Where the last pantograph starts and stops (m)."""
+    start = scenario.line.span_length if settings.start is None else settings.start
+    end = scenario.line.analysis_window[1] if settings.end is None else settings.end
+    return start, end
+
+
+@dataclass
+class PantographRecord:
+    """Per exchange step, for one pantograph: the wire under it and its answer (SI)."""
+
+    position: list[float] = field(default_factory=list)
+    wire_height: list[float] = field(default_factory=list)
+    wire_velocity: list[float] = field(default_factory=list)
+    force: list[float] = field(default_factory=list)
+    in_contact: list[bool] = field(default_factory=list)
+    head_height: list[float] = field(default_factory=list)
+
+    def append(self, position: float, wire_height: float, wire_velocity: float, state: ContactState) -> None:
+        self.position.append(position)
+        self.wire_height.append(wire_height)
+        self.wire_velocity.append(wire_velocity)
+        self.force.append(state.force)
+        self.in_contact.append(state.in_contact)
+        self.head_height.append(state.head_height)
+
+
+class CatenarySide:
+    """The catenary of a run: its dynamics, the moving contact points and the number of exchange steps."""
+
+    def __init__(self, model: CatenaryModel, settings: RunSettings):
+        scenario = model.scenario
+        problems = check_settings(scenario, settings)
+        if problems:
+            raise RunError('; '.join(problems))
+        self.model = model
+        self.settings = settings
+        self.exchange_ns = exchange_step_ns(settings.exchange_step)
+        start, end = run_span(scenario, settings)
+        self.start_positions = start + settings.spacing * np.arange(settings.pantographs)[::-1]
+        """Position (m) of each pantograph at t = 0; pantograph 0 leads."""
+        self.steps = math.ceil((end - start) / (settings.speed * settings.exchange_step))
+        """Number of exchange steps of the run."""
+        self.dynamics = CatenaryDynamics(model, settings.stepper, settings.exchange_step, settings.speed,
+                                         settings.catenary_time_step)
+        uplift = scenario.pantograph.static_uplift(settings.speed)
+        self.dynamics.start(self.start_positions, np.full(settings.pantographs, uplift))
+
+    def positions(self, step: int) -> Array:
+        """Contact-point positions (m) at exchange step ``step``."""
+        return self.start_positions + self.settings.speed * (step * self.settings.exchange_step)
+
+    def wire_state(self, step: int) -> WireState:
+        """The contact wire under each pantograph at exchange step ``step``."""
+        return self.dynamics.wire_state(self.positions(step))
+
+    def advance(self, step: int, forces: Array) -> None:
+        """Advance over exchange step ``step`` with the pantographs' forces (N) held."""
+        self.dynamics.advance(self.positions(step), forces)
+
+
+def make_pantographs(scenario: Scenario, settings: RunSettings) -> list[PantographDynamics]:
+    """The run's pantographs, pantograph 0 leading."""
+    return [PantographDynamics(scenario.pantograph, settings.speed, settings.stepper, settings.exchange_step,
+                               contact=settings.contact) for _ in range(settings.pantographs)]
+
+
+def exchange(catenary: CatenarySide, pantographs: list[PantographDynamics], step: int
+             ) -> tuple[WireState, list[ContactState]]:
+    """Exchange step ``step`` monolithically (see the module docstring); returns what was exchanged."""
+    wire = catenary.wire_state(step)
+    answers = [p.contact_force(h, v) for p, h, v in zip(pantographs, wire.height, wire.velocity)]
+    for pantograph, answer in zip(pantographs, answers):
+        pantograph.advance(answer.force)
+    catenary.advance(step, np.array([a.force for a in answers]))
+    return wire, answers

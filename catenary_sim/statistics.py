@@ -1,0 +1,92 @@
+"""Quality statistics of current collection (DESIGN §10, EN 50317/50318 practice).
+
+One code path for series held in memory and series read back from a recording. Over an analysis window of
+whole spans, after a zero-phase 20 Hz low-pass: mean Fm, standard deviation σ, statistical max/min Fm ± 3σ,
+actual max/min; the percentage of loss of contact and the paper's separation ratio from the raw force; the
+largest uplift at the steady arms (supports) while the pantograph is in the window.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from scipy import signal
+
+from catenary_sim.mesh import Array
+
+LOW_PASS_HZ = 20.0
+"""Cut-off of the contact-force low-pass filter (EN 50317/50318)."""
+FILTER_ORDER = 4
+"""Butterworth order, applied forward and backward (zero phase)."""
+
+
+@dataclass(frozen=True)
+class ForceSeries:
+    """What one pantograph exchanged, one sample per exchange step."""
+
+    time: Array
+    """s"""
+    position: Array
+    """m, contact point along the line"""
+    force: Array
+    """N, contact force (0 while separated)"""
+    support_positions: Array
+    """m, positions of the supports whose uplift is in ``support_uplift``"""
+    support_uplift: Array
+    """m, (samples × supports): contact-wire uplift at the supports"""
+
+
+@dataclass(frozen=True)
+class Statistics:
+    """The statistics of one pantograph's contact force over the analysis window (N, %, mm)."""
+
+    mean_N: float
+    std_N: float
+    stat_max_N: float
+    stat_min_N: float
+    max_N: float
+    min_N: float
+    loss_of_contact_pct: float
+    separation_ratio: float
+    max_uplift_mm: float
+    samples: int
+
+    def as_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+
+def low_pass(force: Array, sample_rate: float, cutoff: float = LOW_PASS_HZ) -> Array:
+    """Zero-phase Butterworth low-pass (N in, N out) of a series sampled at ``sample_rate`` (Hz)."""
+    if cutoff >= sample_rate / 2:
+        raise ValueError(f'cutoff: got {cutoff} Hz; it must lie below the Nyquist frequency {sample_rate / 2} Hz')
+    sections = signal.butter(FILTER_ORDER, cutoff, fs=sample_rate, output='sos')
+    return signal.sosfiltfilt(sections, force)
+
+
+def _summarise(force: Array, raw: Array, separated_ratio: float, uplift: float) -> Statistics:
+    mean, std = float(force.mean()), float(force.std())
+    loss = float(np.mean(raw <= 0.0) * 100.0)
+    return Statistics(mean, std, mean + 3 * std, mean - 3 * std, float(force.max()), float(force.min()), loss,
+                      separated_ratio, uplift * 1e3, int(force.size))
+
+
+def contact_statistics(series: ForceSeries, window: tuple[float, float], cutoff: float | None = LOW_PASS_HZ
+                       ) -> Statistics:
+    """Statistics over the window (m) of positions; ``cutoff`` None gives the raw (unfiltered) ones.
+
+    The filter runs over the whole series before the window is cut out, so the window's ends see no
+    filter transient. The separation ratio is over the whole run (the paper: time separated / running time).
+    """
+    start, end = window
+    inside = (series.position >= start) & (series.position <= end)
+    if inside.sum() < 2:
+        raise ValueError(f'window: {start:g}-{end:g} m holds {int(inside.sum())} samples of this run '
+                         f'(positions {series.position.min():g}-{series.position.max():g} m)')
+    force = series.force
+    if cutoff is not None:
+        rate = 1.0 / float(np.median(np.diff(series.time)))
+        force = low_pass(force, rate, cutoff)
+    supports = (series.support_positions >= start) & (series.support_positions <= end)
+    uplift = float(series.support_uplift[np.ix_(inside, supports)].max()) if supports.any() else float('nan')
+    separated = float(np.mean(series.force <= 0.0))
+    return _summarise(force[inside], series.force[inside], separated, uplift)

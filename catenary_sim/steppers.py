@@ -1,0 +1,303 @@
+"""Time integration of M ü + C u̇ + K u = f + g(u), C = αM + βK (Rayleigh), by name.
+
+f is the external force (N) held over each step; g(u) an optional nonlinear internal force (N), here the
+correction of slack droppers. Schemes:
+
+- ``central-difference``: the paper's Eq. 14–15, u_{n+1} = 2u_n − u_{n−1} + Δt² M⁻¹ (f_n + g(u_n) − K u_n −
+  C u̇_n), written in its equivalent leapfrog form (v at half steps). The damping force needs u̇_n, which
+  central differences would make implicit; it is taken from the half-step velocity plus half a step of the
+  last acceleration, which keeps the scheme explicit and second-order. Lumped mass; stable below Δt_crit.
+- ``euler``: explicit (forward) Euler, u_{n+1} = u_n + Δt v_n, v_{n+1} = v_n + Δt a_n. It amplifies every
+  undamped mode a little each step, so its error accumulates: the behaviour the paper shows in Fig. 8.
+- ``symplectic-euler``: semi-implicit Euler, v_{n+1} = v_n + Δt a_n, u_{n+1} = u_n + Δt v_{n+1}. Undamped,
+  its displacements obey the central-difference recursion, so its energy stays bounded too; but its start
+  and the velocity it uses for damping and reports are first order.
+- ``newmark``: implicit average acceleration (γ = 1/2, β_N = 1/4), unconditionally stable, second order;
+  the accuracy reference. The effective matrix is factorised once; g(u) is resolved by fixed-point iteration.
+
+Every stepper holds its state explicitly (u, v, a, step index) so a run can be checkpointed and compared.
+"""
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+NonlinearForce = Callable[[Array, Array], None]
+"""g(u, out): adds the nonlinear internal force at displacements u (m) into out (N), in place."""
+
+STEPPERS = ('central-difference', 'euler', 'symplectic-euler', 'newmark')
+EXPLICIT = ('central-difference', 'euler', 'symplectic-euler')
+NEWMARK_ITERATIONS = 20
+NEWMARK_TOLERANCE = 1e-12
+"""Relative change of g(u) (to the size of the effective load) at which the Newmark fixed point stops."""
+
+
+class StepError(ValueError):
+    """A time step the chosen scheme cannot take stably, or a scheme that does not exist."""
+
+
+@dataclass(frozen=True)
+class SecondOrderSystem:
+    """M (kg), K (N/m) sparse, Rayleigh α (1/s) and β (s), optional dampers and nonlinear force g(u) (N)."""
+
+    mass: sp.csr_matrix
+    stiffness: sp.csr_matrix
+    alpha: float = 0.0
+    beta: float = 0.0
+    damping: sp.csr_matrix | None = None
+    """Discrete dampers (N·s/m) on top of the Rayleigh damping, e.g. a pantograph's."""
+    nonlinear: NonlinearForce | None = None
+
+    @property
+    def size(self) -> int:
+        return self.mass.shape[0]
+
+    def lumped_mass(self) -> Array:
+        """The diagonal of M; refuses a mass matrix that is not diagonal (explicit schemes need one)."""
+        diagonal = self.mass.diagonal()
+        if abs(self.mass - sp.diags(diagonal)).max() > 1e-12 * diagonal.max():
+            raise StepError('explicit schemes need a lumped (diagonal) mass matrix; set model.mass_matrix: '
+                            'lumped, or use the newmark stepper')
+        return diagonal
+
+    @functools.cached_property
+    def highest_frequency(self) -> float:
+        """ω_max (rad/s) of the undamped system with its lumped mass.
+
+        Lanczos (ARPACK) to a relative tolerance of 1e-3 on ω²: the top of a catenary's spectrum is
+        clustered and full convergence costs seconds, while the estimate is already within about 1e-4 of
+        ω_max (measured on pantocat: 4397.43 against 4397.66 rad/s) and is used with a margin.
+        """
+        if self.size == 0:
+            return 0.0
+        scale = sp.diags(1.0 / np.sqrt(self.lumped_mass()))
+        scaled = (scale @ self.stiffness @ scale).tocsr()
+        if self.size < 200:
+            return math.sqrt(max(np.linalg.eigvalsh(scaled.toarray()).max(), 0.0))
+        largest = spla.eigsh(scaled, k=1, which='LA', return_eigenvectors=False, tol=1e-3, ncv=40)[0]
+        return math.sqrt(max(float(largest), 0.0))
+
+
+def stable_step(system: SecondOrderSystem, scheme: str) -> float:
+    """The largest stable time step (s) of an explicit scheme on this system (inf if no limit).
+
+    Central differences and symplectic Euler: Δt ≤ (2/ω)(√(1+ξ²) − ξ) at ω = ω_max, ξ = (α/ω + βω)/2.
+    Discrete dampers (``damping``) are left out, which errs on the safe side only for Rayleigh-dominated
+    systems; the pantographs' steps are far below their limits. Forward Euler grows every mode unless 1 − 2ξωΔt + ω²Δt² < 1, i.e. Δt < 2ξ/ω = α/ω² + β: without
+    damping it has no stable step at all.
+    """
+    omega = system.highest_frequency
+    if omega == 0.0:
+        return math.inf
+    xi = (system.alpha / omega + system.beta * omega) / 2
+    if scheme == 'euler':
+        return system.alpha / omega**2 + system.beta
+    return 2.0 / omega * (math.sqrt(1.0 + xi**2) - xi)
+
+
+@dataclass
+class StepperState:
+    """Displacements u (m), velocities v (m/s) and accelerations a (m/s²) at step ``step`` (t = step·Δt)."""
+
+    u: Array
+    v: Array
+    a: Array
+    step: int = 0
+
+    def copy(self) -> StepperState:
+        return StepperState(self.u.copy(), self.v.copy(), self.a.copy(), self.step)
+
+
+@dataclass
+class Stepper:
+    """Base of all schemes: the system, the step Δt (s) and the state."""
+
+    system: SecondOrderSystem
+    dt: float
+    state: StepperState = field(init=False)
+
+    name = ''
+
+    def __post_init__(self) -> None:
+        if not self.dt > 0:
+            raise StepError(f'time step: got {self.dt} s; expected a step > 0 s')
+        n = self.system.size
+        self.state = StepperState(np.zeros(n), np.zeros(n), np.zeros(n))
+
+    def start(self, u: Array, v: Array, force: Array) -> None:
+        """Set the initial displacement (m) and velocity (m/s); the acceleration follows from ``force`` (N)."""
+        self.state = StepperState(np.array(u, dtype=float), np.array(v, dtype=float), np.zeros(len(u)))
+        self.state.a = self._acceleration(self.state.u, self.state.v, force)
+
+    def advance(self, force: Array) -> None:
+        """One step of Δt with the external force ``force`` (N) held over it."""
+        raise NotImplementedError
+
+    def _net_force(self, u: Array, v: Array, force: Array) -> Array:
+        """f + g(u) − K (u + βv) − αMv: the net force (N) at the state (u, v), a new array."""
+        s = self.system
+        net = s.stiffness @ (u + s.beta * v)
+        net += self._mass_times(s.alpha * v)
+        if s.damping is not None:
+            net += s.damping @ v
+        np.subtract(force, net, out=net)
+        if s.nonlinear is not None:
+            s.nonlinear(u, net)
+        return net
+
+    def _mass_times(self, v: Array) -> Array:
+        return self.system.mass @ v
+
+    def nonlinear_force(self, u: Array) -> Array:
+        """g(u) (N) as a new array; zero if the system has none."""
+        g = np.zeros(self.system.size)
+        if self.system.nonlinear is not None:
+            self.system.nonlinear(u, g)
+        return g
+
+    def _acceleration(self, u: Array, v: Array, force: Array) -> Array:
+        """M⁻¹ times the net force: the acceleration (m/s²) at the state (u, v)."""
+        return spla.spsolve(self.system.mass.tocsc(), self._net_force(u, v, force))
+
+
+@dataclass
+class ExplicitStepper(Stepper):
+    """Shared part of the explicit schemes: lumped mass and the stability check."""
+
+    check_stability: bool = True
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self._mass = self.system.lumped_mass()
+        self._inverse_mass = 1.0 / self._mass
+        if self.check_stability:
+            limit = stable_step(self.system, self.name)
+            if self.dt > limit:
+                extra = ' (forward Euler needs damping to be stable at all)' if limit == 0 else ''
+                raise StepError(f'time step: got {self.dt:.4g} s; the {self.name} scheme is stable on this '
+                                f'model only below {limit:.4g} s{extra}')
+
+    def _mass_times(self, v: Array) -> Array:
+        return self._mass * v
+
+    def _acceleration(self, u: Array, v: Array, force: Array) -> Array:
+        net = self._net_force(u, v, force)
+        net *= self._inverse_mass
+        return net
+
+
+class CentralDifference(ExplicitStepper):
+    """The paper's central differences (Eq. 14–15) in leapfrog form.
+
+    The state holds u_n, the velocity estimate v̂_n = v_{n−1/2} + Δt/2·a_{n−1} (used for damping and
+    reported) and a_{n−1}. A step: a_n from f_n at (u_n, v̂_n); v_{n+1/2} = v_{n−1/2} + Δt a_n;
+    u_{n+1} = u_n + Δt v_{n+1/2}, which is u_{n+1} = 2u_n − u_{n−1} + Δt² a_n.
+    """
+
+    name = 'central-difference'
+
+    def advance(self, force: Array) -> None:
+        s, dt = self.state, self.dt
+        a = self._acceleration(s.u, s.v, force)
+        s.a *= -0.5 * dt
+        s.v += s.a
+        s.v += dt * a                                    # v_{n+1/2} = v_{n-1/2} + dt a_n
+        s.u += dt * s.v                                  # u_{n+1}
+        s.v += (0.5 * dt) * a                            # v̂_{n+1}
+        s.a = a
+        s.step += 1
+
+
+class ForwardEuler(ExplicitStepper):
+    """Explicit Euler: position and velocity both advanced with the values at the start of the step."""
+
+    name = 'euler'
+
+    def advance(self, force: Array) -> None:
+        s, dt = self.state, self.dt
+        s.a = self._acceleration(s.u, s.v, force)
+        s.u = s.u + dt * s.v
+        s.v = s.v + dt * s.a
+        s.step += 1
+
+
+class SymplecticEuler(ExplicitStepper):
+    """Semi-implicit Euler: velocity first, then position with the new velocity."""
+
+    name = 'symplectic-euler'
+
+    def advance(self, force: Array) -> None:
+        s, dt = self.state, self.dt
+        s.a = self._acceleration(s.u, s.v, force)
+        s.v = s.v + dt * s.a
+        s.u = s.u + dt * s.v
+        s.step += 1
+
+
+@dataclass
+class Newmark(Stepper):
+    """Average-acceleration Newmark (trapezoidal rule): implicit, unconditionally stable, second order.
+
+    The force is piecewise constant (held over each step), so where it jumps at t_n the acceleration a_n
+    is corrected by M⁻¹ (f_n − f_{n−1}) before the step; the trapezoidal rule then integrates it exactly.
+    """
+
+    name = 'newmark'
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        s, dt = self.system, self.dt
+        damping = s.alpha * s.mass + s.beta * s.stiffness
+        if s.damping is not None:
+            damping = damping + s.damping
+        self._damping = damping.tocsr()
+        self._lu = spla.splu((s.mass + 0.5 * dt * damping + 0.25 * dt**2 * s.stiffness).tocsc())
+        self._mass_lu = spla.splu(s.mass.tocsc())
+        self._last_force = np.zeros(s.size)
+
+    def start(self, u: Array, v: Array, force: Array) -> None:
+        super().start(u, v, force)
+        self._last_force = np.array(force, dtype=float)
+
+    def advance(self, force: Array) -> None:
+        st, s, dt = self.state, self.system, self.dt
+        a_start = st.a + self._mass_lu.solve(force - self._last_force)
+        self._last_force = force.copy()
+        u_predicted = st.u + dt * st.v + 0.25 * dt**2 * a_start
+        v_predicted = st.v + 0.5 * dt * a_start
+        linear = force - s.stiffness @ u_predicted - self._damping @ v_predicted
+        a = self._lu.solve(linear)
+        if s.nonlinear is not None:
+            scale = np.abs(linear).max() + 1.0
+            g = self.nonlinear_force(u_predicted + 0.25 * dt**2 * a)
+            for _ in range(NEWMARK_ITERATIONS):
+                a = self._lu.solve(linear + g)
+                g_new = self.nonlinear_force(u_predicted + 0.25 * dt**2 * a)
+                if np.abs(g_new - g).max() <= NEWMARK_TOLERANCE * scale:
+                    break
+                g = g_new
+        st.u = u_predicted + 0.25 * dt**2 * a
+        st.v = v_predicted + 0.5 * dt * a
+        st.a = a
+        st.step += 1
+
+
+_SCHEMES: dict[str, type[Stepper]] = {cls.name: cls for cls in (CentralDifference, ForwardEuler,
+                                                                 SymplecticEuler, Newmark)}
+
+
+def make_stepper(name: str, system: SecondOrderSystem, dt: float, check_stability: bool = True) -> Stepper:
+    """A stepper by name (one of STEPPERS) for ``system`` with step ``dt`` (s)."""
+    if name not in _SCHEMES:
+        raise StepError(f'stepper: got {name!r}; expected one of {", ".join(STEPPERS)}')
+    if name in EXPLICIT:
+        return _SCHEMES[name](system, dt, check_stability=check_stability)  # type: ignore[call-arg]
+    return _SCHEMES[name](system, dt)

@@ -1,0 +1,43 @@
+"""In-process transport: a FIFO queue of messages delivered in publication order (deterministic, no copies)."""
+from __future__ import annotations
+
+from collections import defaultdict, deque
+from typing import Any
+
+from catenary_sim.transport import Callback, Publish
+
+
+class InProcessTransport:
+    """All nodes in one process; a published message is queued and delivered by ``spin_once``."""
+
+    def __init__(self) -> None:
+        self._subscribers: dict[str, list[Callback]] = defaultdict(list)
+        self._queue: deque[tuple[str, Any]] = deque()
+        self._types: dict[str, str] = {}
+
+    def _check_type(self, topic: str, msgtype: str) -> None:
+        known = self._types.setdefault(topic, msgtype)
+        if known != msgtype:
+            raise ValueError(f'topic {topic!r} carries {known}; cannot also carry {msgtype}')
+
+    def publisher(self, topic: str, msgtype: str) -> Publish:
+        self._check_type(topic, msgtype)
+        return lambda message: self._queue.append((topic, message))
+
+    def subscribe(self, topic: str, msgtype: str, callback: Callback) -> None:
+        self._check_type(topic, msgtype)
+        self._subscribers[topic].append(callback)
+
+    def spin_once(self, timeout: float = 0.0, max_messages: int = 1000) -> int:
+        """Deliver queued messages, also those published meanwhile, up to ``max_messages``; never waits."""
+        delivered = 0
+        while self._queue and delivered < max_messages:
+            topic, message = self._queue.popleft()
+            for callback in self._subscribers[topic]:
+                callback(message)
+            delivered += 1
+        return delivered
+
+    def close(self) -> None:
+        self._queue.clear()
+        self._subscribers.clear()
