@@ -16,7 +16,8 @@ import numpy as np
 from catenary_sim.mesh import CONTACT, Array, IntArray
 from catenary_sim.model import CatenaryModel
 from catenary_sim.statics import StaticSolver
-from catenary_sim.steppers import EXPLICIT, NonlinearForce, SecondOrderSystem, StepError, make_stepper, stable_step
+from catenary_sim.steppers import (EXPLICIT, SecondOrderSystem, StepError, TensionOnlySprings, make_stepper,
+                                   stable_step)
 
 STABILITY_MARGIN = 0.9
 """Fraction of the stable step an explicit scheme uses when the catenary step is chosen automatically."""
@@ -31,24 +32,16 @@ def exchange_step_ns(exchange_step: float) -> int:
     return nanoseconds
 
 
-def slack_dropper_force(model: CatenaryModel) -> NonlinearForce | None:
-    """g(u, out) for the model's tension-only droppers (None if there are none)."""
+def slack_droppers(model: CatenaryModel) -> TensionOnlySprings | None:
+    """The model's tension-only droppers on the reduced DOFs (None if there are none)."""
     springs = model.droppers
     if not model.scenario.droppers.tension_only or len(springs.lower) == 0:
         return None
-    elongation = (springs.elongation_operator(model.dofs.size) @ model.transform).tocsr()
     reduced = ContactPoints.reduced_index(model)
-    upper, lower = reduced[springs.upper], reduced[springs.lower]
-    preload, stiffness = springs.preload, springs.stiffness
-
-    def add_force(u: Array, out: Array) -> None:
-        tension = preload + stiffness * (elongation @ u)
-        slack = np.flatnonzero(tension < 0.0)
-        if slack.size:                     # Bᵀ t on the slack droppers: + at the messenger, − at the wire
-            out[upper[slack]] += tension[slack]
-            out[lower[slack]] -= tension[slack]
-
-    return add_force
+    return TensionOnlySprings(
+        elongation=(springs.elongation_operator(model.dofs.size) @ model.transform).tocsr(),
+        upper=reduced[springs.upper], lower=reduced[springs.lower],
+        stiffness=springs.stiffness, preload=springs.preload)
 
 
 @dataclass(frozen=True)
@@ -107,7 +100,7 @@ class CatenaryDynamics:
         self.exchange_step = exchange_step
         damping = model.scenario.damping
         self.system = SecondOrderSystem(model.mass, model.stiffness, damping.rayleigh_alpha,
-                                        damping.rayleigh_beta, nonlinear=slack_dropper_force(model))
+                                        damping.rayleigh_beta, nonlinear=slack_droppers(model))
         self.stable_step = stable_step(self.system, scheme) if scheme in EXPLICIT else math.inf
         if time_step is None:
             limit = min(exchange_step, STABILITY_MARGIN * self.stable_step)

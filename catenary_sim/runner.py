@@ -77,7 +77,7 @@ def run_in_process(scenario: Scenario, settings: RunSettings, directory: Path,
         try:
             node.start()
             while not node.finished:
-                if transport.spin_once(max_messages=2000) == 0:
+                if transport.spin_once(max_messages=400) == 0:
                     raise LockstepStalled(f'lock-step stalled at step {node.step}: no message in flight')
                 if progress:
                     progress(node.step, side.steps)

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse.linalg as spla
 
+from catenary_sim.linalg import factorise_spd
 from catenary_sim.mesh import CONTACT, Array
 from catenary_sim.model import CatenaryModel
 
@@ -24,7 +25,7 @@ class StaticSolver:
 
     def __init__(self, model: CatenaryModel):
         self.model = model
-        self._lu = spla.splu(model.stiffness.tocsc())
+        self._lu = factorise_spd(model.stiffness)
         droppers = model.droppers
         self._tension_only = model.scenario.droppers.tension_only and len(droppers.lower) > 0
         if self._tension_only:

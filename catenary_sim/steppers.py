@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -29,15 +28,46 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
+from catenary_sim.linalg import factorise_spd
+
 Array = NDArray[np.float64]
-NonlinearForce = Callable[[Array, Array], None]
-"""g(u, out): adds the nonlinear internal force at displacements u (m) into out (N), in place."""
+IntArray = NDArray[np.int64]
+
+
+@dataclass(frozen=True)
+class TensionOnlySprings:
+    """Springs that carry no compression (slack droppers), as a correction to a linear model holding them.
+
+    Spring i joins reduced DOFs ``upper[i]`` (+1 in B) and ``lower[i]`` (−1); its tension is
+    P + k·(B u) (N). The linear model applies −Bᵀ k B u; where the tension would be negative the spring is
+    slack, and the correction g(u) = Bᵀ min(P + k B u, 0) removes its force (N).
+    """
+
+    elongation: sp.csr_matrix
+    """B (springs × DOFs), m of elongation per m of displacement."""
+    upper: IntArray
+    lower: IntArray
+    stiffness: Array
+    """N/m"""
+    preload: Array
+    """N, tension at u = 0"""
+
+    def tension(self, u: Array) -> Array:
+        """Tension (N) each spring would carry at displacements u (m) if it could push."""
+        return self.preload + self.stiffness * (self.elongation @ u)
+
+    def add_force(self, u: Array, out: Array) -> None:
+        """Add g(u) (N) into ``out`` in place."""
+        tension = self.tension(u)
+        slack = np.flatnonzero(tension < 0.0)
+        if slack.size:                     # Bᵀ t on the slack springs: + at the upper DOF, − at the lower
+            out[self.upper[slack]] += tension[slack]
+            out[self.lower[slack]] -= tension[slack]
 
 STEPPERS = ('central-difference', 'euler', 'symplectic-euler', 'newmark')
 EXPLICIT = ('central-difference', 'euler', 'symplectic-euler')
 NEWMARK_ITERATIONS = 20
-NEWMARK_TOLERANCE = 1e-12
-"""Relative change of g(u) (to the size of the effective load) at which the Newmark fixed point stops."""
+"""Most active-set iterations on slack springs in one Newmark step (the set usually settles in one or two)."""
 
 
 class StepError(ValueError):
@@ -54,7 +84,7 @@ class SecondOrderSystem:
     beta: float = 0.0
     damping: sp.csr_matrix | None = None
     """Discrete dampers (N·s/m) on top of the Rayleigh damping, e.g. a pantograph's."""
-    nonlinear: NonlinearForce | None = None
+    nonlinear: TensionOnlySprings | None = None
 
     @property
     def size(self) -> int:
@@ -150,18 +180,11 @@ class Stepper:
             net += s.damping @ v
         np.subtract(force, net, out=net)
         if s.nonlinear is not None:
-            s.nonlinear(u, net)
+            s.nonlinear.add_force(u, net)
         return net
 
     def _mass_times(self, v: Array) -> Array:
         return self.system.mass @ v
-
-    def nonlinear_force(self, u: Array) -> Array:
-        """g(u) (N) as a new array; zero if the system has none."""
-        g = np.zeros(self.system.size)
-        if self.system.nonlinear is not None:
-            self.system.nonlinear(u, g)
-        return g
 
     def _acceleration(self, u: Array, v: Array, force: Array) -> Array:
         """M⁻¹ times the net force: the acceleration (m/s²) at the state (u, v)."""
@@ -248,6 +271,9 @@ class Newmark(Stepper):
 
     The force is piecewise constant (held over each step), so where it jumps at t_n the acceleration a_n
     is corrected by M⁻¹ (f_n − f_{n−1}) before the step; the trapezoidal rule then integrates it exactly.
+    Tension-only springs are solved exactly at the end of the step: an active-set iteration on the slack
+    set S, each solve a Woodbury correction (A − c B_Sᵀ k_S B_S)⁻¹ of the one factorised effective matrix
+    A = M + Δt/2 C + Δt²/4 K (c = Δt²/4), with A⁻¹Bᵀ computed once.
     """
 
     name = 'newmark'
@@ -259,35 +285,52 @@ class Newmark(Stepper):
         if s.damping is not None:
             damping = damping + s.damping
         self._damping = damping.tocsr()
-        self._lu = spla.splu((s.mass + 0.5 * dt * damping + 0.25 * dt**2 * s.stiffness).tocsc())
-        self._mass_lu = spla.splu(s.mass.tocsc())
+        self._c = 0.25 * dt**2
+        effective = (s.mass + 0.5 * dt * damping + self._c * s.stiffness).tocsc()
+        self._lu = factorise_spd(effective)
+        self._mass_lu = factorise_spd(s.mass)
         self._last_force = np.zeros(s.size)
+        if s.nonlinear is not None:
+            self._response = self._lu.solve(s.nonlinear.elongation.T.toarray())     # A⁻¹ Bᵀ
+            self._coupling = s.nonlinear.elongation @ self._response                 # B A⁻¹ Bᵀ
 
     def start(self, u: Array, v: Array, force: Array) -> None:
         super().start(u, v, force)
         self._last_force = np.array(force, dtype=float)
 
     def advance(self, force: Array) -> None:
-        st, s, dt = self.state, self.system, self.dt
+        st, s = self.state, self.system
         a_start = st.a + self._mass_lu.solve(force - self._last_force)
         self._last_force = force.copy()
-        u_predicted = st.u + dt * st.v + 0.25 * dt**2 * a_start
-        v_predicted = st.v + 0.5 * dt * a_start
-        linear = force - s.stiffness @ u_predicted - self._damping @ v_predicted
-        a = self._lu.solve(linear)
+        u_predicted = st.u + self.dt * st.v + self._c * a_start
+        v_predicted = st.v + 0.5 * self.dt * a_start
+        a = self._lu.solve(force - s.stiffness @ u_predicted - self._damping @ v_predicted)
         if s.nonlinear is not None:
-            scale = np.abs(linear).max() + 1.0
-            g = self.nonlinear_force(u_predicted + 0.25 * dt**2 * a)
-            for _ in range(NEWMARK_ITERATIONS):
-                a = self._lu.solve(linear + g)
-                g_new = self.nonlinear_force(u_predicted + 0.25 * dt**2 * a)
-                if np.abs(g_new - g).max() <= NEWMARK_TOLERANCE * scale:
-                    break
-                g = g_new
-        st.u = u_predicted + 0.25 * dt**2 * a
-        st.v = v_predicted + 0.5 * dt * a
+            a = self._with_slack_springs(a, u_predicted)
+        st.u = u_predicted + self._c * a
+        st.v = v_predicted + 0.5 * self.dt * a
         st.a = a
         st.step += 1
+
+    def _with_slack_springs(self, linear: Array, u_predicted: Array) -> Array:
+        springs = self.system.nonlinear
+        assert springs is not None
+        slack = springs.tension(u_predicted + self._c * linear) < 0.0
+        a = linear
+        for _ in range(NEWMARK_ITERATIONS):
+            if not slack.any():
+                return linear
+            z = self._response[:, slack]
+            b_slack = springs.elongation[slack]
+            k = springs.stiffness[slack]
+            shifted = linear + z @ (springs.preload[slack] + k * (b_slack @ u_predicted))
+            capacitance = np.diag(1.0 / (self._c * k)) - self._coupling[np.ix_(slack, slack)]
+            a = shifted + z @ np.linalg.solve(capacitance, b_slack @ shifted)
+            now_slack = springs.tension(u_predicted + self._c * a) < 0.0
+            if np.array_equal(now_slack, slack):
+                return a
+            slack = now_slack
+        return a
 
 
 _SCHEMES: dict[str, type[Stepper]] = {cls.name: cls for cls in (CentralDifference, ForwardEuler,

@@ -6,17 +6,17 @@ import sys
 from collections.abc import Sequence
 
 from catenary_sim import __version__
-from catenary_sim.cli import analytic, statics
+from catenary_sim.cli import analytic, run, statics
 from catenary_sim.config import ConfigError
 
-SUBCOMMANDS = (statics, analytic)
+SUBCOMMANDS = (run, statics, analytic)
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The top-level parser with every sub-command registered."""
     parser = argparse.ArgumentParser(
         prog='catenary-sim',
-        description='Pantograph-catenary dynamics: statics, analytical models and (soon) dynamics.')
+        description='Pantograph-catenary dynamics: dynamic runs, statics, analytical models.')
     parser.add_argument('--version', action='version', version=f'catenary-sim {__version__}')
     subparsers = parser.add_subparsers(dest='command', metavar='COMMAND')
     for module in SUBCOMMANDS:

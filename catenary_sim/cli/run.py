@@ -1,0 +1,146 @@
+"""``catenary-sim run``: one dynamic run, recorded to a rosbag2 (MCAP) directory with summary.json."""
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from catenary_sim.config import DEFAULT_SCENARIO, load_scenario
+from catenary_sim.pantograph import CONTACT_MODELS
+from catenary_sim.runner import RunResult, run_in_process
+from catenary_sim.simulation import DEFAULT_EXCHANGE_STEP, RunError, RunSettings
+from catenary_sim.steppers import STEPPERS, StepError
+from catenary_sim.units import KMH
+
+
+def add_run_options(parser: argparse.ArgumentParser) -> None:
+    """Options shared by the commands that run a scenario (run, validate)."""
+    parser.add_argument('--stepper', choices=STEPPERS, default='central-difference',
+                        help='time integration of the catenary and the pantographs (default: central-difference)')
+    parser.add_argument('--contact', choices=CONTACT_MODELS, default='penalty',
+                        help='penalty (default, the scenario\'s contact stiffness) or kinematic (the paper\'s: '
+                             'the head follows the wire while in contact)')
+    parser.add_argument('--exchange-step', type=float, default=DEFAULT_EXCHANGE_STEP, metavar='S',
+                        help=f'lock-step exchange step in s (default {DEFAULT_EXCHANGE_STEP:g})')
+    parser.add_argument('--time-step', type=float, metavar='S',
+                        help='catenary time step in s, dividing the exchange step (default: the largest stable '
+                             'one with a 10 %% margin)')
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        'run', help='dynamic run: catenary and pantographs lock-stepped, recorded to MCAP',
+        description='Run the catenary and its pantograph(s) as lock-stepped nodes in one process (in-process '
+                    'transport), record every exchanged message to a rosbag2 directory (metadata.yaml + .mcap) '
+                    'and write summary.json with the contact-force statistics. Speeds on the command line are '
+                    'in km/h, converted to m/s here.')
+    parser.add_argument('config', nargs='?', default=DEFAULT_SCENARIO,
+                        help=f'scenario file or shipped scenario name (default: {DEFAULT_SCENARIO})')
+    parser.add_argument('--speed', type=float, metavar='KMH', help="train speed in km/h (default: the scenario's)")
+    parser.add_argument('--pantographs', type=int, metavar='N', help="number of pantographs (default: the "
+                                                                     "scenario's)")
+    parser.add_argument('--spacing', type=float, metavar='M', help='distance between pantographs in m')
+    add_run_options(parser)
+    parser.add_argument('--out', type=Path, metavar='DIR',
+                        help='bag directory to create (default: out/<scenario>-<speed>kmh-<stepper>[-N])')
+    parser.set_defaults(run=run)
+
+
+def settings_from_args(scenario: Any, args: argparse.Namespace, speed_kmh: float | None = None) -> RunSettings:
+    """Run settings from the scenario and the command line (km/h converted to m/s)."""
+    kmh = speed_kmh if speed_kmh is not None else getattr(args, 'speed', None)
+    return RunSettings.from_scenario(
+        scenario, speed=None if kmh is None else kmh * KMH, pantographs=getattr(args, 'pantographs', None),
+        spacing=getattr(args, 'spacing', None), stepper=args.stepper, contact=args.contact,
+        exchange_step=args.exchange_step, catenary_time_step=args.time_step)
+
+
+def default_directory(name: str, settings: RunSettings) -> Path:
+    """out/<name>-<speed>kmh-<stepper>, with -2, -3, ... if taken."""
+    base = Path('out') / f'{name}-{settings.speed / KMH:.0f}kmh-{settings.stepper}'
+    candidate, number = base, 1
+    while candidate.exists():
+        number += 1
+        candidate = base.with_name(f'{base.name}-{number}')
+    return candidate
+
+
+class ProgressLine:
+    """Progress on stderr: a rewritten line on a terminal, a line per 10 % otherwise."""
+
+    def __init__(self, label: str):
+        self.label = label
+        self.started = time.perf_counter()
+        self.tty = sys.stderr.isatty()
+        self._last_decile = -1
+
+    def __call__(self, step: int, steps: int) -> None:
+        decile = 10 * step // max(steps, 1)
+        if not self.tty and decile == self._last_decile:
+            return
+        self._last_decile = decile
+        elapsed = time.perf_counter() - self.started
+        line = f'{self.label}: step {step}/{steps} ({100 * step / steps:.0f} %), {elapsed:.1f} s'
+        print(('\r' + line) if self.tty else line, end='' if self.tty else '\n', file=sys.stderr, flush=True)
+
+    def done(self) -> None:
+        if self.tty:
+            print(file=sys.stderr)
+
+
+def interrupt_on_sigterm() -> None:
+    """Turn SIGTERM into KeyboardInterrupt, so a terminated run closes its bag like a Ctrl-C'd one."""
+    def handler(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, handler)
+
+
+def execute(scenario: Any, settings: RunSettings, directory: Path | None) -> RunResult:
+    """Run with progress on stderr; bad settings exit with their message."""
+    directory = directory or default_directory(scenario.name, settings)
+    progress = ProgressLine(f'{scenario.name} {settings.speed / KMH:.0f} km/h')
+    interrupt_on_sigterm()
+    try:
+        result = run_in_process(scenario, settings, directory, progress)
+    except (RunError, StepError, FileExistsError, ValueError) as problem:
+        raise SystemExit(f'catenary-sim: {problem}') from None
+    finally:
+        progress.done()
+    return result
+
+
+STATISTICS = (('mean_N', 'Fm [N]'), ('std_N', 'sigma [N]'), ('stat_max_N', 'Fm+3s [N]'),
+              ('stat_min_N', 'Fm-3s [N]'), ('max_N', 'max [N]'), ('min_N', 'min [N]'),
+              ('loss_of_contact_pct', 'loss [%]'), ('separation_ratio', 'sep. ratio'),
+              ('max_uplift_mm', 'uplift [mm]'))
+
+
+def format_summary(summary: dict[str, Any]) -> str:
+    """The table printed after a run."""
+    lines = [f"{summary['scenario']} at {summary['speed_kmh']:.0f} km/h, {summary['stepper']}, "
+             f"exchange step {summary['exchange_step_s'] * 1e3:g} ms, catenary step "
+             f"{summary['catenary_time_step_s'] * 1e3:.4g} ms, {summary['dofs']} DOFs; window "
+             f"{summary['analysis_window_m'][0]:g}-{summary['analysis_window_m'][1]:g} m, 20 Hz low-pass",
+             '  '.join(f'{label:>11}' for _, label in (('', 'pantograph'),) + STATISTICS)]
+    for p in summary['pantographs']:
+        if 'error' in p:
+            lines.append(f"{p['index']:>11}  {p['error']}")
+            continue
+        lines.append('  '.join([f"{p['index']:>11}"] + [f'{p[key]:11.3f}' for key, _ in STATISTICS]))
+    state = 'complete' if summary['complete'] else f"INCOMPLETE ({summary['reason']}) at step " \
+                                                   f"{summary['stopped_at_step']}"
+    lines.append(f"{state}: {summary['exchange_steps']} exchange steps, wall {summary['wall_s']:.2f} s "
+                 f"(setup {summary['setup_s']:.2f} s), {summary['recorded_messages']} messages recorded")
+    return '\n'.join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    scenario = load_scenario(args.config)
+    result = execute(scenario, settings_from_args(scenario, args), args.out)
+    print(format_summary(result.summary))
+    print(f'wrote {result.directory} (rosbag2 + summary.json)')
+    return 0 if result.summary['complete'] else 130
