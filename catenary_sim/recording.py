@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import StoragePlugin, Writer
 
@@ -127,5 +128,5 @@ def read_bag(directory: Path) -> tuple[SeriesCollector, dict[str, str]]:
                   if _PANTOGRAPH_TOPIC.match(c.topic) or c.topic == '/catenary/supports']
         for connection, _, raw in reader.messages(connections=wanted):
             collector.add(connection.topic, reader.deserialize(raw, connection.msgtype))
-        custom = dict(reader.readers[0].metadata.get('custom_data') or {})
-    return collector, custom
+    metadata = yaml.safe_load((Path(directory) / 'metadata.yaml').read_text(encoding='utf-8'))
+    return collector, dict(metadata['rosbag2_bagfile_information'].get('custom_data') or {})

@@ -1,0 +1,89 @@
+"""Dynamics of pantograph and catenary against analytical results and against each other (paper §3.1, §4.1)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from catenary_sim.analytic import rigid_wire_critical_speed
+from catenary_sim.config import Pantograph
+from catenary_sim.pantograph import PantographDynamics
+from catenary_sim.runner import run_in_process
+from catenary_sim.simulation import RunSettings
+
+MASS, LIFT, AMPLITUDE, WAVELENGTH = 10.0, 53.94, 0.05, 63.0  # kg, N, m, m: the paper's TGV figures
+
+
+def _separates_on_rigid_wire(speed: float, contact: str, exchange_step: float = 1e-4) -> bool:
+    """Does an SDOF pantograph (Eq. 13) lose contact on a rigid wire a·sin(2πx/λ) at ``speed`` (m/s)?
+
+    It starts at a crest (wire velocity zero) and runs two wavelengths."""
+    config = Pantograph(masses=(MASS,), stiffnesses=(0.0,), dampings=(0.0,), uplift_constant=LIFT,
+                        uplift_quadratic=0.0, uplift_on=0, contact_stiffness=1e8)
+    pantograph = PantographDynamics(config, speed, 'central-difference', exchange_step, contact=contact)
+    k = 2 * np.pi / WAVELENGTH
+    for step in range(int(2 * WAVELENGTH / speed / exchange_step)):
+        x = WAVELENGTH / 4 + speed * step * exchange_step
+        state = pantograph.contact_force(AMPLITUDE * np.sin(k * x), speed * AMPLITUDE * k * np.cos(k * x))
+        if step > 10 and not state.in_contact:
+            return True
+        pantograph.advance(state.force)
+    return False
+
+
+def test_rigid_wire_threshold_of_eq_4():
+    # A rigid (infinitely stiff) wire with the paper's kinematic contact: the head follows the wire until
+    # the force P0 − m·a_wire would turn negative. Contact must hold 5 % below V_c (Eq. 4) and be lost
+    # 5 % above it: the issue's 5 %. (The wire acceleration is a backward difference of its velocity, so
+    # the simulated threshold sits within O(Δt) of V_c, far inside that.)
+    critical = rigid_wire_critical_speed(MASS, LIFT, AMPLITUDE, WAVELENGTH)
+    assert not _separates_on_rigid_wire(0.95 * critical, 'kinematic')
+    assert _separates_on_rigid_wire(1.05 * critical, 'kinematic')
+
+
+def test_rigid_wire_threshold_bisected_within_one_percent():
+    # The same threshold found by bisection: within 1 % of V_c (measured, see the README).
+    critical = rigid_wire_critical_speed(MASS, LIFT, AMPLITUDE, WAVELENGTH)
+    low, high = 0.8 * critical, 1.2 * critical
+    for _ in range(12):
+        middle = (low + high) / 2
+        low, high = (low, middle) if _separates_on_rigid_wire(middle, 'kinematic') else (middle, high)
+    assert abs(high / critical - 1) < 0.01
+
+
+def test_mean_contact_force_equals_the_static_uplift(scenarios, tmp_path):
+    # The paper's SDOF pantograph (no suspension spring) in contact throughout, at 150 km/h on seed_tgv:
+    # over whole spans M·(mean acceleration) is (v_end − v_start)/T, negligible, so the mean contact force
+    # is the static uplift P0 within 1 % (the issue's 1 %; measured 0.3 %).
+    scenario = scenarios['seed_tgv']
+    summary = run_in_process(scenario, RunSettings.from_scenario(scenario, speed=150 / 3.6), tmp_path / 'b').summary
+    statistics = summary['pantographs'][0]
+    assert statistics['raw']['loss_of_contact_pct'] == 0.0
+    uplift = scenario.pantograph.static_uplift(150 / 3.6)
+    assert statistics['mean_N'] == pytest.approx(uplift, rel=0.01)
+
+
+@pytest.fixture(scope='module')
+def pantocat_runs(scenarios, tmp_path_factory):
+    scenario = scenarios['pantocat']
+    folder = tmp_path_factory.mktemp('pantocat')
+    return {stepper: run_in_process(scenario, RunSettings.from_scenario(scenario, stepper=stepper),
+                                    folder / stepper).summary['pantographs'][0]
+            for stepper in ('central-difference', 'newmark')}
+
+
+def test_central_differences_and_newmark_agree_on_pantocat(pantocat_runs):
+    # The issue's tolerances: 2 % on σ and 0.5 % on Fm (20 Hz filtered, central two spans, 320 km/h).
+    # Central differences sub-step at 0.25 ms (stability), Newmark at the 1 ms exchange step; measured:
+    # σ 61.75 against 61.90 N, Fm 167.56 against 167.60 N.
+    explicit, implicit = pantocat_runs['central-difference'], pantocat_runs['newmark']
+    assert explicit['std_N'] == pytest.approx(implicit['std_N'], rel=0.02)
+    assert explicit['mean_N'] == pytest.approx(implicit['mean_N'], rel=0.005)
+
+
+def test_pantocat_is_in_the_benchmark_region(pantocat_runs):
+    # Plausibility, not validation: PantoCat at 320 km/h keeps contact, Fm near the static uplift 169.3 N
+    # (within 2 %: the roof spring shifts it with the mean head height) and σ between 40 and 80 N.
+    statistics = pantocat_runs['central-difference']
+    assert statistics['loss_of_contact_pct'] == 0.0
+    assert statistics['mean_N'] == pytest.approx(0.00097 * 320**2 + 70, rel=0.02)
+    assert 40 < statistics['std_N'] < 80

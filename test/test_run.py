@@ -1,0 +1,151 @@
+"""Runs end to end: the lock-step protocol, recording, statistics read back, interruption, bad input."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from catenary_sim import messages as m
+from catenary_sim.cli import main
+from catenary_sim.model import build_model
+from catenary_sim.nodes.catenary import CatenaryNode, contact_force_topic, uplift_topic
+from catenary_sim.nodes.pantograph import PantographNode
+from catenary_sim.recording import SCENARIO_KEY, SeriesCollector, read_bag
+from catenary_sim.runner import pantograph_statistics, run_in_process
+from catenary_sim.simulation import CatenarySide, RunError, RunSettings, exchange, make_pantographs
+from catenary_sim.steppers import StepError
+from catenary_sim.transport.inprocess import InProcessTransport
+
+
+def monolithic_forces(scenario, settings) -> np.ndarray:
+    """Contact forces (steps × pantographs, N) of a plain loop over ``exchange``: no messages at all."""
+    side = CatenarySide(build_model(scenario), settings)
+    pantographs = make_pantographs(scenario, settings)
+    return np.array([[a.force for a in exchange(side, pantographs, k)[1]] for k in range(side.steps)])
+
+
+@pytest.fixture(scope='module')
+def two_pantograph_run(scenarios, tmp_path_factory):
+    scenario = scenarios['seed_tgv']
+    settings = RunSettings.from_scenario(scenario, pantographs=2, spacing=40.0)
+    result = run_in_process(scenario, settings, tmp_path_factory.mktemp('runs') / 'bag')
+    return scenario, settings, result
+
+
+def test_lockstep_run_equals_the_monolithic_loop_bit_for_bit(two_pantograph_run):
+    scenario, settings, result = two_pantograph_run
+    collector, _ = read_bag(result.directory)
+    recorded = np.array([collector.series(i, settings.exchange_step).force for i in (0, 1)]).T
+    assert np.array_equal(recorded, monolithic_forces(scenario, settings))  # exact: same operations
+
+
+def test_bag_read_back_gives_the_same_summary(two_pantograph_run):
+    scenario, settings, result = two_pantograph_run
+    collector, custom = read_bag(result.directory)
+    on_disk = json.loads((result.directory / 'summary.json').read_text())
+    assert pantograph_statistics(collector, settings.exchange_step, scenario.line.analysis_window) == \
+        on_disk['pantographs'] == result.summary['pantographs']
+    assert custom[SCENARIO_KEY] == scenario.source_text  # the bag alone reproduces its run
+
+
+def test_bag_holds_every_exchanged_message(two_pantograph_run):
+    _, _, result = two_pantograph_run
+    from rosbags.highlevel import AnyReader
+    steps = result.summary['exchange_steps']
+    with AnyReader([result.directory], default_typestore=m.typestore()) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        types = {c.topic: c.msgtype for c in reader.connections}
+    for i in (0, 1):
+        assert counts[uplift_topic(i)] == counts[contact_force_topic(i)] == steps
+    assert counts['/clock'] == counts['/catenary/supports'] == steps
+    assert counts['/catenary/state'] >= steps // 20
+    assert types['/clock'] == 'rosgraph_msgs/msg/Clock' and types[uplift_topic(0)] == m.UPLIFT
+    assert sum(counts.values()) == result.summary['recorded_messages']
+
+
+def test_stale_early_and_duplicate_answers_are_counted_and_never_applied(scenarios):
+    # Two pantographs, so that the catenary is still waiting on pantograph 1 when a rogue peer on
+    # pantograph 0's topic answers again: the same step (duplicate), two steps ahead (early) and the step
+    # before (stale), all with an absurd force. None may be applied: the forces equal the clean run's.
+    scenario = scenarios['seed_tgv']
+    settings = RunSettings.from_scenario(scenario, pantographs=2, spacing=40.0, end=90.0)
+    side = CatenarySide(build_model(scenario), settings)
+    transport = InProcessTransport()
+    collector = SeriesCollector()
+    node = CatenaryNode(side, transport, lambda topic, msgtype, message, stamp: collector.add(topic, message))
+    for index, pantograph in enumerate(make_pantographs(scenario, settings)):
+        PantographNode(index, pantograph, transport)
+    rogue = transport.publisher(contact_force_topic(0), m.CONTACT_FORCE)
+    force_class = m.message_class(m.CONTACT_FORCE)
+
+    def misbehave(uplift) -> None:
+        for step in [uplift.step, uplift.step + 2] + ([uplift.step - 1] if uplift.step else []):
+            rogue(force_class(header=uplift.header, step=step, force=1e6, in_contact=True,
+                              head_height=0.0, head_velocity=0.0))
+
+    transport.subscribe(uplift_topic(0), m.UPLIFT, misbehave)
+    node.start()
+    while not node.finished:
+        assert transport.spin_once(max_messages=100) > 0
+    steps = side.steps
+    assert node.counts == {'duplicate': steps, 'early': steps, 'stale': steps - 1}
+    recorded = np.array([collector.series(i, settings.exchange_step).force for i in (0, 1)]).T
+    assert np.array_equal(recorded, monolithic_forces(scenario, settings))
+
+
+def test_an_interrupted_run_leaves_a_closed_bag_and_an_incomplete_summary(scenarios, tmp_path):
+    scenario = scenarios['seed_tgv']
+    settings = RunSettings.from_scenario(scenario)
+
+    def interrupt(step: int, steps: int) -> None:
+        if step >= 500:
+            raise KeyboardInterrupt
+
+    result = run_in_process(scenario, settings, tmp_path / 'bag', progress=interrupt)
+    summary = json.loads((tmp_path / 'bag' / 'summary.json').read_text())
+    assert summary['complete'] is False and 'interrupted' in summary['reason']
+    stopped = summary['stopped_at_step']
+    assert 500 <= stopped < CatenarySide(build_model(scenario), settings).steps
+    assert result.summary == summary
+    collector, _ = read_bag(tmp_path / 'bag')
+    forces = collector.series(0, settings.exchange_step).force
+    assert len(forces) == stopped  # every exchanged step up to the interruption is in the bag
+    assert np.array_equal(forces, monolithic_forces(scenario, settings)[:stopped, 0])
+
+
+@pytest.mark.parametrize('overrides, message', [
+    (dict(speed=0.0), 'speed: got 0.0 m/s; expected a speed > 0 m/s'),
+    (dict(pantographs=9, spacing=50.0), 'past the end of the line at 315 m'),
+    (dict(pantographs=2), 'spacing: got 0.0 m; 2 pantographs need a spacing > 0 m'),
+    (dict(start=400.0), 'start/end'),
+])
+def test_bad_run_settings_are_refused(scenarios, overrides, message):
+    scenario = scenarios['seed_tgv']
+    with pytest.raises(RunError, match=message):
+        CatenarySide(build_model(scenario), RunSettings.from_scenario(scenario, **overrides))
+
+
+def test_an_unstable_catenary_step_is_refused(scenarios):
+    scenario = scenarios['seed_tgv']
+    settings = RunSettings.from_scenario(scenario, exchange_step=0.004, catenary_time_step=0.004)
+    with pytest.raises(StepError, match='stable on this model only below 0.002'):
+        CatenarySide(build_model(scenario), settings)
+
+
+def test_run_command_writes_bag_and_summary(tmp_path, capsys):
+    out = tmp_path / 'run'
+    assert main(['run', 'seed_tgv', '--speed', '200', '--out', str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert 'seed_tgv at 200 km/h' in printed and 'complete' in printed
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['speed_kmh'] == pytest.approx(200.0, rel=1e-12)
+    assert {'mean_N', 'std_N', 'stat_max_N', 'stat_min_N', 'max_N', 'min_N', 'loss_of_contact_pct',
+            'separation_ratio', 'max_uplift_mm'} <= set(summary['pantographs'][0])
+    assert (out / 'metadata.yaml').is_file() and len(list(out.glob('*.mcap'))) == 1
+
+
+def test_run_command_refuses_an_existing_directory(tmp_path):
+    (tmp_path / 'taken').mkdir()
+    with pytest.raises(SystemExit, match='exists; a run writes a new directory'):
+        main(['run', 'seed_tgv', '--out', str(tmp_path / 'taken')])

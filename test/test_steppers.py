@@ -1,0 +1,114 @@
+"""Time integration: convergence order, energy behaviour, stability limits (paper §4.1, Fig. 8's claim)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from catenary_sim.model import build_model
+from catenary_sim.statics import StaticSolver
+from catenary_sim.steppers import SecondOrderSystem, StepError, make_stepper, stable_step
+from conftest import with_spans
+
+DURATION = 0.1  # s of free vibration
+
+
+@pytest.fixture(scope='module')
+def released_catenary(scenarios):
+    """A 3-span seed_tgv catenary (linear: rigid droppers), released from its static deflection under 200 N
+    at mid-span of the central span; returns the system, the initial state and the read-out row."""
+    model = build_model(with_spans(scenarios['seed_tgv'], 3))
+    damping = model.scenario.damping
+    system = SecondOrderSystem(model.mass, model.stiffness, damping.rayleigh_alpha, damping.rayleigh_beta)
+    readout = model.contact_wire_operator([1.5 * model.scenario.line.span_length])
+    u0, _ = StaticSolver(model).solve(readout.T.toarray() * 200.0)
+    return system, u0[:, 0], readout
+
+
+def _history(system, u0, readout, scheme: str, dt: float) -> np.ndarray:
+    """Uplift (m) at the read-out point every 1 ms of the free vibration."""
+    stepper = make_stepper(scheme, system, dt)
+    zero = np.zeros(system.size)
+    stepper.start(u0, zero, zero)
+    per_ms = round(1e-3 / dt)
+    samples = []
+    for step in range(round(DURATION / dt) + 1):
+        if step % per_ms == 0:
+            samples.append((readout @ stepper.state.u)[0])
+        stepper.advance(zero)
+    return np.array(samples)
+
+
+def test_central_differences_converge_at_second_order(released_catenary):
+    # Against Newmark at Δt = 1/64 ms (its own error, also O(Δt²), is then ~250× below the finest case):
+    # halving Δt must cut the error by 4; the issue's "about 4" is taken as 4 ± 0.5 (the next term of the
+    # error expansion and the reference's own error shift the ratio slightly).
+    system, u0, readout = released_catenary
+    reference = _history(system, u0, readout, 'newmark', 1e-3 / 64)
+    errors = [np.abs(_history(system, u0, readout, 'central-difference', dt) - reference).max()
+              for dt in (1e-3, 5e-4, 2.5e-4)]
+    ratios = np.array(errors[:-1]) / np.array(errors[1:])
+    assert np.all(np.abs(ratios - 4) < 0.5), ratios
+
+
+def test_newmark_converges_at_second_order(released_catenary):
+    # The reference itself: the same 4 ± 0.5 against a finer Newmark run.
+    system, u0, readout = released_catenary
+    reference = _history(system, u0, readout, 'newmark', 1e-3 / 64)
+    errors = [np.abs(_history(system, u0, readout, 'newmark', dt) - reference).max() for dt in (1e-3, 5e-4)]
+    assert abs(errors[0] / errors[1] - 4) < 0.5
+
+
+def _energy(system: SecondOrderSystem, u: np.ndarray, v: np.ndarray) -> float:
+    return 0.5 * v @ (system.mass @ v) + 0.5 * u @ (system.stiffness @ u)
+
+
+def test_undamped_energy_bounded_with_central_differences_growing_with_euler(released_catenary):
+    # The paper's claim made a test: without damping, central differences (and symplectic Euler) keep the
+    # energy within 1 % of its start over 2000 steps (it oscillates by O((ωΔt)²) of the excited modes),
+    # while explicit Euler multiplies each mode's energy by 1 + (ωΔt)² every step: it grows without bound.
+    linear, u0, _ = released_catenary
+    system = SecondOrderSystem(linear.mass, linear.stiffness)
+    zero = np.zeros(system.size)
+    dt = 5e-4
+    energies = {}
+    for scheme in ('central-difference', 'symplectic-euler', 'euler'):
+        stepper = make_stepper(scheme, system, dt, check_stability=scheme != 'euler')
+        stepper.start(u0, zero, zero)
+        history = []
+        for _ in range(2000):
+            stepper.advance(zero)
+            history.append(_energy(system, stepper.state.u, stepper.state.v))
+        energies[scheme] = np.array(history) / _energy(system, u0, zero)
+    for bounded in ('central-difference', 'symplectic-euler'):
+        assert np.abs(energies[bounded] - 1).max() < 0.01, bounded
+    assert energies['euler'][-1] > 2.0
+    assert np.all(np.diff(energies['euler'][::100]) > 0)  # it keeps growing
+
+
+def test_a_step_above_the_stable_limit_is_refused(released_catenary):
+    system = released_catenary[0]
+    limit = stable_step(system, 'central-difference')
+    with pytest.raises(StepError, match=f'stable on this model only below {limit:.4g} s'):
+        make_stepper('central-difference', system, 1.01 * limit)
+    make_stepper('central-difference', system, 0.99 * limit)  # just below is accepted
+    make_stepper('newmark', system, 100 * limit)  # implicit: unconditionally stable
+
+
+def test_stable_limit_matches_the_oscillator_formula():
+    # One mass on one spring, undamped: Δt_crit = 2/ω exactly (eigenvalues of a 1×1 system: exact).
+    system = SecondOrderSystem(sp.csr_matrix([[2.0]]), sp.csr_matrix([[800.0]]))
+    assert stable_step(system, 'central-difference') == pytest.approx(2 / 20.0, rel=1e-12)
+    assert stable_step(system, 'euler') == 0.0
+
+
+def test_unknown_stepper_is_refused(released_catenary):
+    with pytest.raises(StepError, match="stepper: got 'rk4'; expected one of central-difference, euler"):
+        make_stepper('rk4', released_catenary[0], 1e-3)
+
+
+def test_explicit_schemes_refuse_a_consistent_mass(released_catenary):
+    system = released_catenary[0]
+    consistent = SecondOrderSystem(system.mass + sp.eye(system.size, k=1) * 1e-3, system.stiffness)
+    with pytest.raises(StepError, match='explicit schemes need a lumped'):
+        make_stepper('central-difference', consistent, 1e-4)
