@@ -14,6 +14,9 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>catenary_msgs</exec_depend>
+  <!-- rosbags (message types, MCAP recording) comes from PyPI: pip install 'rosbags>=0.11,<0.12';
+       we found no rosdep key for it to declare here. -->
 
   <test_depend>python3-pytest</test_depend>
 

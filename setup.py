@@ -27,6 +27,7 @@ setup(
         'scipy>=1.10,<2',
         'PyYAML>=6.0,<7',
         'matplotlib>=3.7,<4',
+        'rosbags>=0.11,<0.12',
     ],
     extras_require={'test': ['pytest>=7.4,<10']},
     zip_safe=False,

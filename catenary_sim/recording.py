@@ -22,18 +22,22 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from catenary_sim import messages as m
 from catenary_sim.statistics import ForceSeries
 
+BATCH = 500
+"""Messages handed to the writer thread at a time."""
 SCENARIO_KEY = 'catenary_sim.scenario'
 SETTINGS_KEY = 'catenary_sim.settings'
 _PANTOGRAPH_TOPIC = re.compile(r'^/pantograph_(\d+)/(uplift|contact_force)$')
 
 
 class SeriesCollector:
-    """Collects, from exchanged messages, what the statistics need: per pantograph and step the position
-    and the contact force, and the uplift at the supports."""
+    """Collects, from exchanged messages, what the statistics and plots need: per pantograph and step the
+    position, wire height, contact force and head height, and the uplift at the supports."""
 
     def __init__(self) -> None:
-        self.positions: dict[int, dict[int, float]] = defaultdict(dict)
-        self.forces: dict[int, dict[int, tuple[float, bool]]] = defaultdict(dict)
+        self.wire: dict[int, dict[int, tuple[float, float]]] = defaultdict(dict)
+        """pantograph → step → (position, wire height)"""
+        self.forces: dict[int, dict[int, tuple[float, float]]] = defaultdict(dict)
+        """pantograph → step → (contact force, head height)"""
         self.supports: dict[int, np.ndarray] = {}
         self.support_positions = np.zeros(0)
 
@@ -41,9 +45,9 @@ class SeriesCollector:
         """Take one message (any topic; those not needed are ignored)."""
         match = _PANTOGRAPH_TOPIC.match(topic)
         if match and match.group(2) == 'uplift':
-            self.positions[int(match.group(1))][message.step] = message.position
+            self.wire[int(match.group(1))][message.step] = (message.position, message.height)
         elif match:
-            self.forces[int(match.group(1))][message.step] = (message.force, message.in_contact)
+            self.forces[int(match.group(1))][message.step] = (message.force, message.head_height)
         elif topic == '/catenary/supports':
             self.supports[message.step] = np.asarray(message.uplift)
             self.support_positions = np.asarray(message.position)
@@ -56,13 +60,12 @@ class SeriesCollector:
         """Pantograph ``index``'s series over the steps it answered (time in s from the step index)."""
         forces = self.forces[index]
         steps = np.array(sorted(forces))
-        positions = self.positions[index]
+        wire = np.array([self.wire[index][k] for k in steps]).reshape(len(steps), 2)
+        answers = np.array([forces[k] for k in steps]).reshape(len(steps), 2)
         support_rows = [self.supports.get(int(k), np.full(len(self.support_positions), np.nan)) for k in steps]
         return ForceSeries(
-            time=steps * exchange_step,
-            position=np.array([positions[k] for k in steps]),
-            force=np.array([forces[k][0] for k in steps]),
-            support_positions=self.support_positions,
+            time=steps * exchange_step, position=wire[:, 0], force=answers[:, 0], wire_height=wire[:, 1],
+            head_height=answers[:, 1], support_positions=self.support_positions,
             support_uplift=np.array(support_rows).reshape(len(steps), len(self.support_positions)))
 
 
@@ -80,35 +83,42 @@ class BagRecorder:
             self._writer.set_custom_data(key, value)
         self._writer.open()
         self._connections: dict[str, Any] = {}
-        self._queue: queue.Queue[tuple[str, str, Any, int] | None] = queue.Queue()
+        self._batch: list[tuple[str, str, Any, int]] = []
+        self._queue: queue.Queue[list[tuple[str, str, Any, int]] | None] = queue.Queue()
         self._error: BaseException | None = None
         self.count = 0
         self._thread = threading.Thread(target=self._drain, name='bag-writer', daemon=True)
         self._thread.start()
 
     def write(self, topic: str, msgtype: str, message: Any, stamp_ns: int) -> None:
-        """Queue one message for writing (returns at once)."""
+        """Queue one message for writing (returns at once; handed to the writer thread in batches, since
+        waking it per message costs the loop more than the writing itself)."""
         if self._error is not None:
             raise RuntimeError(f'the bag writer failed: {self._error}') from self._error
-        self._queue.put((topic, msgtype, message, stamp_ns))
+        self._batch.append((topic, msgtype, message, stamp_ns))
         self.count += 1
+        if len(self._batch) >= BATCH:
+            self._queue.put(self._batch)
+            self._batch = []
 
     def _drain(self) -> None:
         store = m.typestore()
-        while (item := self._queue.get()) is not None:
-            topic, msgtype, message, stamp = item
-            try:
-                connection = self._connections.get(topic)
-                if connection is None:
-                    connection = self._writer.add_connection(topic, msgtype, typestore=store)
-                    self._connections[topic] = connection
-                self._writer.write(connection, stamp, store.serialize_cdr(message, msgtype))
-            except BaseException as error:  # keep draining; the loop hears of it at its next write
-                self._error = error
+        while (batch := self._queue.get()) is not None:
+            for topic, msgtype, message, stamp in batch:
+                try:
+                    connection = self._connections.get(topic)
+                    if connection is None:
+                        connection = self._writer.add_connection(topic, msgtype, typestore=store)
+                        self._connections[topic] = connection
+                    self._writer.write(connection, stamp, store.serialize_cdr(message, msgtype))
+                except BaseException as error:  # keep draining; the loop hears of it at its next write
+                    self._error = error
 
     def close(self) -> None:
         """Write everything queued and finalise the bag (metadata.yaml, MCAP summary and footer)."""
         if self._thread.is_alive():
+            self._queue.put(self._batch)
+            self._batch = []
             self._queue.put(None)
             self._thread.join()
         self._writer.close()

@@ -69,15 +69,23 @@ def check_settings(scenario: Scenario, settings: RunSettings) -> list[str]:
     if settings.contact not in CONTACT_MODELS:
         problems.append(f'contact: got {settings.contact!r}; expected one of {", ".join(CONTACT_MODELS)}')
     start, end = run_span(scenario, settings)
-    train_length = (settings.pantographs - 1) * settings.spacing
     if start < 0 or end <= start:
         problems.append(f'start/end: the last pantograph would run from {start:g} m to {end:g} m; expected '
                         f'0 ≤ start < end ≤ {line.length:g} m')
-    if end + train_length > line.length:
-        problems.append(f'pantographs: the leading pantograph would reach x = {end + train_length:g} m, past '
-                        f'the end of the line at {line.length:g} m ({settings.pantographs} pantographs '
-                        f'{settings.spacing:g} m apart); shorten the train or the run')
+    elif settings.speed > 0 and settings.exchange_step > 0:
+        steps = exchange_steps(start, end, settings)
+        leading = start + (settings.pantographs - 1) * settings.spacing + settings.speed * steps * \
+            settings.exchange_step
+        if leading > line.length:
+            problems.append(f'pantographs: the leading pantograph would reach x = {leading:g} m, past the end '
+                            f'of the line at {line.length:g} m ({settings.pantographs} pantographs '
+                            f'{settings.spacing:g} m apart); shorten the train or the run')
     return problems
+
+
+def exchange_steps(start: float, end: float, settings: RunSettings) -> int:
+    """Exchange steps for the last pantograph to get from ``start`` to ``end`` (m)."""
+    return math.ceil((end - start) / (settings.speed * settings.exchange_step))
 
 
 def run_span(scenario: Scenario, settings: RunSettings) -> tuple[float, float]:
@@ -121,7 +129,7 @@ class CatenarySide:
         start, end = run_span(scenario, settings)
         self.start_positions = start + settings.spacing * np.arange(settings.pantographs)[::-1]
         """Position (m) of each pantograph at t = 0; pantograph 0 leads."""
-        self.steps = math.ceil((end - start) / (settings.speed * settings.exchange_step))
+        self.steps = exchange_steps(start, end, settings)
         """Number of exchange steps of the run."""
         self.dynamics = CatenaryDynamics(model, settings.stepper, settings.exchange_step, settings.speed,
                                          settings.catenary_time_step)

@@ -30,6 +30,10 @@ class ForceSeries:
     """m, contact point along the line"""
     force: Array
     """N, contact force (0 while separated)"""
+    wire_height: Array
+    """m, contact-wire height under the contact point (above its support level)"""
+    head_height: Array
+    """m, pantograph head height (same frame)"""
     support_positions: Array
     """m, positions of the supports whose uplift is in ``support_uplift``"""
     support_uplift: Array

@@ -161,6 +161,7 @@ class Stepper:
             raise StepError(f'time step: got {self.dt} s; expected a step > 0 s')
         n = self.system.size
         self.state = StepperState(np.zeros(n), np.zeros(n), np.zeros(n))
+        self._work = np.zeros(n)
 
     def start(self, u: Array, v: Array, force: Array) -> None:
         """Set the initial displacement (m) and velocity (m/s); the acceleration follows from ``force`` (N)."""
@@ -173,9 +174,11 @@ class Stepper:
 
     def _net_force(self, u: Array, v: Array, force: Array) -> Array:
         """f + g(u) − K (u + βv) − αMv: the net force (N) at the state (u, v), a new array."""
-        s = self.system
-        net = s.stiffness @ (u + s.beta * v)
-        net += self._mass_times(s.alpha * v)
+        s, work = self.system, self._work
+        np.multiply(v, s.beta, out=work)
+        work += u
+        net = s.stiffness @ work
+        self._add_mass_damping(v, net)
         if s.damping is not None:
             net += s.damping @ v
         np.subtract(force, net, out=net)
@@ -183,8 +186,9 @@ class Stepper:
             s.nonlinear.add_force(u, net)
         return net
 
-    def _mass_times(self, v: Array) -> Array:
-        return self.system.mass @ v
+    def _add_mass_damping(self, v: Array, net: Array) -> None:
+        """net += αMv"""
+        net += self.system.alpha * (self.system.mass @ v)
 
     def _acceleration(self, u: Array, v: Array, force: Array) -> Array:
         """M⁻¹ times the net force: the acceleration (m/s²) at the state (u, v)."""
@@ -199,8 +203,9 @@ class ExplicitStepper(Stepper):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        self._mass = self.system.lumped_mass()
-        self._inverse_mass = 1.0 / self._mass
+        mass = self.system.lumped_mass()
+        self._inverse_mass = 1.0 / mass
+        self._alpha_mass = self.system.alpha * mass
         if self.check_stability:
             limit = stable_step(self.system, self.name)
             if self.dt > limit:
@@ -208,8 +213,9 @@ class ExplicitStepper(Stepper):
                 raise StepError(f'time step: got {self.dt:.4g} s; the {self.name} scheme is stable on this '
                                 f'model only below {limit:.4g} s{extra}')
 
-    def _mass_times(self, v: Array) -> Array:
-        return self._mass * v
+    def _add_mass_damping(self, v: Array, net: Array) -> None:
+        np.multiply(v, self._alpha_mass, out=self._work)
+        net += self._work
 
     def _acceleration(self, u: Array, v: Array, force: Array) -> Array:
         net = self._net_force(u, v, force)
@@ -229,12 +235,15 @@ class CentralDifference(ExplicitStepper):
 
     def advance(self, force: Array) -> None:
         s, dt = self.state, self.dt
-        a = self._acceleration(s.u, s.v, force)
+        a, work = self._acceleration(s.u, s.v, force), self._work
         s.a *= -0.5 * dt
-        s.v += s.a
-        s.v += dt * a                                    # v_{n+1/2} = v_{n-1/2} + dt a_n
-        s.u += dt * s.v                                  # u_{n+1}
-        s.v += (0.5 * dt) * a                            # v̂_{n+1}
+        s.v += s.a                                       # v_{n-1/2}
+        np.multiply(a, dt, out=work)
+        s.v += work                                      # v_{n+1/2} = v_{n-1/2} + dt a_n
+        np.multiply(s.v, dt, out=work)
+        s.u += work                                      # u_{n+1}
+        np.multiply(a, 0.5 * dt, out=work)
+        s.v += work                                      # v̂_{n+1}
         s.a = a
         s.step += 1
 

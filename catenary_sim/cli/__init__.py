@@ -6,10 +6,10 @@ import sys
 from collections.abc import Sequence
 
 from catenary_sim import __version__
-from catenary_sim.cli import analytic, run, statics
+from catenary_sim.cli import analytic, figures, run, statics, validate
 from catenary_sim.config import ConfigError
 
-SUBCOMMANDS = (run, statics, analytic)
+SUBCOMMANDS = (run, validate, figures, statics, analytic)
 
 
 def build_parser() -> argparse.ArgumentParser:

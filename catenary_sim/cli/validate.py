@@ -1,0 +1,50 @@
+"""``catenary-sim validate en50318``: the reconstructed EN 50318:2002 reference model against the standard's
+published ranges at 250 and 300 km/h; exit status 0 only if every statistic lies inside its range."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from catenary_sim.cli.run import add_run_options, execute, settings_from_args
+from catenary_sim.config import load_scenario
+from catenary_sim.validation import LABELS, RANGES, SCENARIO, Check, compare
+
+DISCLAIMER = ('A comparison with the published EN 50318:2002 ranges, run on inputs reconstructed from secondary '
+              'sources (config/en50318_2002_like.yaml): a plausibility check of the method, not a certification.')
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser('validate', help='compare with the EN 50318:2002 ranges (not a certification)',
+                                   description=DISCLAIMER)
+    parser.add_argument('reference', choices=['en50318'], help='the reference to compare with')
+    add_run_options(parser)
+    parser.add_argument('--out', type=Path, default=Path('out/validate-en50318'), metavar='DIR',
+                        help='folder for the two runs (default: out/validate-en50318)')
+    parser.set_defaults(run=run)
+
+
+def format_checks(checks: list[Check]) -> str:
+    lines = [f"{'speed':>7}  {'statistic':<24}{'value':>10}  {'range':>16}  result"]
+    for c in checks:
+        verdict = 'inside' if c.inside else f'OUTSIDE by {c.miss:.2f}'
+        lines.append(f'{c.speed_kmh:>4} km/h  {LABELS[c.statistic]:<24}{c.value:10.2f}  '
+                     f'{c.low:>7g} .. {c.high:<6g}  {verdict}')
+    return '\n'.join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    scenario = load_scenario(SCENARIO)
+    print(DISCLAIMER)
+    checks: list[Check] = []
+    for speed in RANGES:
+        directory = args.out / f'{speed}kmh-{args.stepper}'
+        if directory.exists():
+            raise SystemExit(f'catenary-sim: {directory} exists; remove it or give another --out')
+        result = execute(scenario, settings_from_args(scenario, args, speed_kmh=speed), directory)
+        checks += compare(speed, result.summary['pantographs'][0])
+    print(format_checks(checks))
+    outside = [c for c in checks if not c.inside]
+    print(f'{len(checks) - len(outside)} of {len(checks)} statistics inside their ranges'
+          + ('.' if not outside else f'; outside: ' + ', '.join(f'{LABELS[c.statistic]} at {c.speed_kmh} km/h'
+                                                                 for c in outside)))
+    return 0 if not outside else 1

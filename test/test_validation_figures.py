@@ -1,0 +1,31 @@
+"""``catenary-sim validate en50318`` and ``catenary-sim figures``."""
+from __future__ import annotations
+
+import pytest
+
+from catenary_sim.cli import main
+from catenary_sim.validation import RANGES, compare
+
+
+def test_compare_marks_inside_and_measures_misses():
+    statistics = {key: (low + high) / 2 for key, (low, high) in RANGES[300].items()}
+    statistics['std_N'] = 41.5  # 1.5 N above the 300 km/h range 32-40 N
+    checks = {c.statistic: c for c in compare(300, statistics)}
+    assert checks['std_N'].miss == pytest.approx(1.5) and not checks['std_N'].inside
+    assert all(c.inside and c.miss == 0.0 for key, c in checks.items() if key != 'std_N')
+
+
+def test_validate_reports_every_statistic_against_its_range(tmp_path, capsys):
+    status = main(['validate', 'en50318', '--out', str(tmp_path / 'v')])
+    printed = capsys.readouterr().out
+    assert 'not a certification' in printed
+    assert printed.count('km/h  ') == 16  # 8 statistics at each of 250 and 300 km/h
+    outside = [line for line in printed.splitlines() if 'OUTSIDE' in line]
+    assert status == (1 if outside else 0)
+    assert f'{16 - len(outside)} of 16 statistics inside' in printed
+
+
+def test_figure_7_is_drawn_from_its_recorded_run(tmp_path):
+    assert main(['figures', '--only', 'fig7', '--out', str(tmp_path)]) == 0
+    assert (tmp_path / 'fig7.png').read_bytes()[:4] == b'\x89PNG'
+    assert (tmp_path / 'seed_tgv-central-difference' / 'metadata.yaml').is_file()
