@@ -124,7 +124,8 @@ class Pantograph:
 
     ``masses[i]`` (kg) is joined to ``masses[i+1]`` by ``stiffnesses[i]`` (N/m) and ``dampings[i]`` (N·s/m);
     the last pair joins the lowest mass to the roof. One mass with zero stiffness is the paper's SDOF model
-    (Eq. 13). The static uplift F0 = constant + quadratic·V² (N, V in m/s) acts on mass ``uplift_on``.
+    (Eq. 13). The static uplift F0 = constant + quadratic·V² (N, V in m/s) is constant during a run, so the
+    mass it acts on does not enter the motion about the static equilibrium (catenary_sim.pantograph).
     """
 
     masses: tuple[float, ...]
@@ -132,7 +133,6 @@ class Pantograph:
     dampings: tuple[float, ...]
     uplift_constant: float
     uplift_quadratic: float
-    uplift_on: int
     contact_stiffness: float
 
     def static_uplift(self, speed: float) -> float:
@@ -200,10 +200,12 @@ class _Section:
 
     def raw(self, key: str, default: Any = _MISSING, expected: str = 'a value') -> Any:
         self.used.add(key)
-        value = self.data.get(key, default)
-        if value is _MISSING:
-            self.error(key, f'missing; expected {expected}')
-        elif value is None and default is _MISSING:
+        if key not in self.data:
+            if default is _MISSING:
+                self.error(key, f'missing; expected {expected}')
+            return default
+        value = self.data[key]
+        if value is None and default is not None:   # null only where "absent" is a meaning of its own
             self.error(key, f'got null; expected {expected}')
             return _MISSING
         return value
@@ -394,30 +396,27 @@ def _check_dropper_positions(s: _Section, positions: tuple[float, ...], line: Li
     return positions if ok else None
 
 
-def _read_steady_arms(top: _Section) -> tuple[bool, SteadyArms | None]:
+def _read_steady_arms(top: _Section) -> SteadyArms | None:
+    """Steady arms, or None where the scenario has none (the key absent or null)."""
     s = top.section('steady_arms', optional=True)
     if s is None:
-        return True, None
+        return None
     mass = s.quantity('mass', 'mass', allow_minimum=True)
     stiffness = s.quantity('stiffness', 'stiffness')
     s.close()
-    if mass is None or stiffness is None:
-        return False, None
-    return True, SteadyArms(mass, stiffness)
+    return None if mass is None or stiffness is None else SteadyArms(mass, stiffness)
 
 
-def _read_supports(top: _Section) -> tuple[bool, float | None]:
+def _read_supports(top: _Section) -> float | None:
+    """The messenger supports' stiffness (N/m), None for rigid ones."""
     s = top.section('messenger_supports')
     if s is None:
-        return False, None
+        return None
     value = s.raw('stiffness', expected="a stiffness > 0 N/m or 'rigid'")
     s.close()
-    if value == 'rigid':
-        return True, None
-    if value is _MISSING:
-        return False, None
-    stiffness = s._check_quantity(s.name('stiffness'), value, 'stiffness', 0.0, False)
-    return stiffness is not None, stiffness
+    if value == 'rigid' or value is _MISSING:
+        return None
+    return s._check_quantity(s.name('stiffness'), value, 'stiffness', 0.0, False)
 
 
 def _read_damping(top: _Section) -> Damping | None:
@@ -447,13 +446,9 @@ def _read_pantograph(top: _Section) -> Pantograph | None:
         if constant == 0.0 and quadratic == 0.0:
             uplift.error(None, 'both terms are zero; a pantograph needs an upward static force')
             constant = None
-    uplift_on = s.integer('uplift_on', minimum=0, default=(count - 1) if count else 0)
-    if uplift_on is not None and count is not None and uplift_on >= count:
-        s.error('uplift_on', f'got {uplift_on}; expected a mass index from 0 (head) to {count - 1}')
-        uplift_on = None
     contact = s.quantity('contact_stiffness', 'stiffness')
     s.close()
-    values = (masses, stiffnesses, dampings, constant, quadratic, uplift_on, contact)
+    values = (masses, stiffnesses, dampings, constant, quadratic, contact)
     return None if any(v is None for v in values) else Pantograph(*values)  # type: ignore[arg-type]
 
 
@@ -487,8 +482,8 @@ def parse_scenario(text: str, source: str = '<string>') -> Scenario:
     contact_wire = _read_wire(top, 'contact_wire')
     messenger_wire = _read_wire(top, 'messenger_wire')
     droppers = _read_droppers(top, line)
-    arms_ok, steady_arms = _read_steady_arms(top)
-    supports_ok, support_stiffness = _read_supports(top)
+    steady_arms = _read_steady_arms(top)
+    support_stiffness = _read_supports(top)
     damping = _read_damping(top)
     pantograph = _read_pantograph(top)
     train = _read_train(top)

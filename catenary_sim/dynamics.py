@@ -14,11 +14,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from catenary_sim.mesh import CONTACT, Array, IntArray
+from catenary_sim.modal import Modes, compute_modes
 from catenary_sim.model import CatenaryModel
 from catenary_sim.statics import StaticSolver
 from catenary_sim.steppers import (EXPLICIT, SecondOrderSystem, StepError, TensionOnlySprings, make_stepper,
                                    stable_step)
 
+DEFAULT_MODAL_FMAX = 100.0
+"""Hz: the modal scheme keeps every mode below this by default."""
 STABILITY_MARGIN = 0.9
 """Fraction of the stable step an explicit scheme uses when the catenary step is chosen automatically."""
 
@@ -94,24 +97,32 @@ class CatenaryDynamics:
     """The catenary advanced one exchange step at a time under contact forces at moving points."""
 
     def __init__(self, model: CatenaryModel, scheme: str, exchange_step: float, speed: float,
-                 time_step: float | None = None):
+                 time_step: float | None = None, modal_fmax: float = DEFAULT_MODAL_FMAX, linear: bool = False,
+                 modes: Modes | None = None):
+        """``modal_fmax`` (Hz): the modes the modal scheme keeps, unless ``modes`` are given (of this model's
+        K and M); ``linear``: droppers never slacken."""
         self.model = model
         self.speed = speed
         self.exchange_step = exchange_step
         damping = model.scenario.damping
         self.system = SecondOrderSystem(model.mass, model.stiffness, damping.rayleigh_alpha,
-                                        damping.rayleigh_beta, nonlinear=slack_droppers(model))
+                                        damping.rayleigh_beta, nonlinear=None if linear else slack_droppers(model))
         self.stable_step = stable_step(self.system, scheme) if scheme in EXPLICIT else math.inf
         if time_step is None:
             limit = min(exchange_step, STABILITY_MARGIN * self.stable_step)
             self.substeps = math.ceil(exchange_step / limit - 1e-9)
+        elif not time_step > 0:
+            raise StepError(f'catenary time step: got {time_step} s; expected a step > 0 s')
         else:
             self.substeps = round(exchange_step / time_step)
             if self.substeps < 1 or abs(self.substeps * time_step - exchange_step) > 1e-12 * exchange_step:
                 raise StepError(f'catenary time step: got {time_step} s; it must divide the exchange step '
                                 f'{exchange_step} s into whole sub-steps')
         self.time_step = exchange_step / self.substeps
-        self.stepper = make_stepper(scheme, self.system, self.time_step)
+        if scheme == 'modal' and modes is None:
+            modes = compute_modes(model.stiffness, model.mass, fmax=modal_fmax)
+        self.stepper = make_stepper(scheme, self.system, self.time_step,
+                                    modes=None if modes is None else (modes.omega, modes.shapes))
         self.points = ContactPoints(model)
         self._force = np.zeros(model.n_dofs)
 
@@ -131,12 +142,11 @@ class CatenaryDynamics:
 
     def wire_state(self, positions: Array) -> WireState:
         """Height (m) and velocity (m/s) of the contact wire at ``positions`` (m) now."""
-        state = self.stepper.state
         heights, velocities = [], []
         for position in positions:
             dofs, weights, design = self.points.weights(position)
-            heights.append(design + weights @ state.u[dofs])
-            velocities.append(weights @ state.v[dofs])
+            heights.append(design + weights @ self.stepper.displacement(dofs))
+            velocities.append(weights @ self.stepper.velocity(dofs))
         return WireState(np.array(heights), np.array(velocities))
 
     def advance(self, positions: Array, forces: Array) -> None:
@@ -153,7 +163,7 @@ class CatenaryDynamics:
     def contact_wire_displacement(self, nodes: IntArray) -> Array:
         """Current vertical displacement (m) of contact-wire nodes from the design geometry."""
         reduced = self.points.reduced_of_full[self.model.dofs(CONTACT, nodes)]
-        displacement = self.stepper.state.u[np.maximum(reduced, 0)]
+        displacement = self.stepper.displacement(np.maximum(reduced, 0))
         displacement[reduced < 0] = 0.0
         return displacement
 
@@ -167,3 +177,23 @@ class CatenaryDynamics:
     def _clear_force(self) -> None:
         for dofs in self._touched:
             self._force[dofs] = 0.0
+
+
+def moving_force_uplift(model: CatenaryModel, scheme: str, force: float, speed: float, start: float,
+                        end: float, step: float, time_step: float | None = None, modes: Modes | None = None
+                        ) -> tuple[Array, Array]:
+    """Uplift (m) of the linear catenary under a constant upward force (N) moving at ``speed`` (m/s) from
+    ``start`` to ``end`` (m), read under the force every ``step`` (s); returns positions (m) and uplift.
+
+    Droppers do not slacken (a linear model, as modal superposition needs): the direct and modal
+    integrations of paper Fig. 9 are compared on this."""
+    dynamics = CatenaryDynamics(model, scheme, step, speed, time_step=time_step, linear=True, modes=modes)
+    points = ContactPoints(model)
+    dynamics.start(np.array([start]), np.array([force]))
+    positions = start + speed * step * np.arange(math.ceil((end - start) / (speed * step)))
+    uplift = np.empty(len(positions))
+    for k, position in enumerate(positions):
+        here = np.array([position])
+        uplift[k] = dynamics.wire_state(here).height[0] - points.weights(position)[2]
+        dynamics.advance(here, np.array([force]))
+    return positions, uplift

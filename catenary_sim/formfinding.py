@@ -101,6 +101,8 @@ def find_form(scenario: Scenario, mesh: Mesh, dofs: DofNumbering, wire_stiffness
         lengths = new_lengths
         if converged:
             break
+    else:
+        raise FormFindingError(f'dropper lengths did not settle in {max_iterations} iterations')
     _check(x[mesh.dropper_nodes], lengths, tensions)
     return Form(heights=np.concatenate([y_messenger, y_contact]), dropper_lengths=lengths,
                 dropper_tensions=tensions, contact_support_reactions=contact_reactions[2 + n_droppers:],

@@ -19,7 +19,6 @@ CONTACT_FORCE = f'{PACKAGE}/msg/ContactForce'
 CATENARY_STATE = f'{PACKAGE}/msg/CatenaryState'
 LOCKSTEP_STATUS = f'{PACKAGE}/msg/LockstepStatus'
 CLOCK = 'rosgraph_msgs/msg/Clock'
-STRING = 'std_msgs/msg/String'
 
 
 def message_definitions() -> dict[str, str]:

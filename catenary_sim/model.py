@@ -13,6 +13,7 @@ u_full = T u: the full DOFs number every node of both wires, the reduced ones on
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,12 +59,12 @@ class CatenaryModel:
         """Tᵀ A T: a full-DOF matrix on the reduced DOFs."""
         return (self.transform.T @ matrix @ self.transform).tocsr()
 
-    @property
+    @functools.cached_property
     def stiffness(self) -> sp.csr_matrix:
         """Reduced stiffness matrix K, N/m."""
         return self.reduce(self.stiffness_full)
 
-    @property
+    @functools.cached_property
     def mass(self) -> sp.csr_matrix:
         """Reduced mass matrix M, kg."""
         return self.reduce(self.mass_full)

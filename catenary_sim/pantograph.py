@@ -1,7 +1,8 @@
 """A lumped-mass pantograph and its contact with the wire (penalty or kinematic), one exchange step at a time.
 
 Coordinates z (m) are the masses' displacements from the pantograph's static equilibrium under its static
-uplift F0 with the contact force equal to F0. In them the equations are M z̈ + C ż + K z = e_head (F0 − P),
+uplift F0 with the contact force equal to F0. In them the equations are M z̈ + C ż + K z = e_head (F0 − P)
+whichever mass F0 acts on (a constant force only sets the equilibrium's spring preloads),
 P the contact force; for one mass without suspension this is the paper's Eq. 13, M Ÿ = P0 − P. The head's
 height (m, in the wire's frame: above the contact wire's height at the supports) is reference + z_head.
 

@@ -29,6 +29,10 @@ SETTINGS_KEY = 'catenary_sim.settings'
 _PANTOGRAPH_TOPIC = re.compile(r'^/pantograph_(\d+)/(uplift|contact_force)$')
 
 
+class RecordingError(RuntimeError):
+    """The bag could not be written completely."""
+
+
 class SeriesCollector:
     """Collects, from exchanged messages, what the statistics and plots need: per pantograph and step the
     position, wire height, contact force and head height, and the uplift at the supports."""
@@ -94,7 +98,7 @@ class BagRecorder:
         """Queue one message for writing (returns at once; handed to the writer thread in batches, since
         waking it per message costs the loop more than the writing itself)."""
         if self._error is not None:
-            raise RuntimeError(f'the bag writer failed: {self._error}') from self._error
+            raise RecordingError(f'writing {self.directory} failed: {self._error}') from self._error
         self._batch.append((topic, msgtype, message, stamp_ns))
         self.count += 1
         if len(self._batch) >= BATCH:
@@ -122,6 +126,9 @@ class BagRecorder:
             self._queue.put(None)
             self._thread.join()
         self._writer.close()
+        if self._error is not None:
+            raise RecordingError(f'writing {self.directory} failed, the bag is incomplete: {self._error}') \
+                from self._error
 
     def __enter__(self) -> BagRecorder:
         return self

@@ -22,6 +22,7 @@ from catenary_sim.nodes.pantograph import PantographNode
 from catenary_sim.recording import SCENARIO_KEY, SETTINGS_KEY, BagRecorder, SeriesCollector
 from catenary_sim.simulation import CatenarySide, RunSettings, make_pantographs
 from catenary_sim.statistics import contact_statistics
+from catenary_sim.steppers import ModalStepper
 from catenary_sim.transport.inprocess import InProcessTransport
 from catenary_sim.units import KMH
 
@@ -104,6 +105,12 @@ def _summary(scenario: Scenario, settings: RunSettings, side: CatenarySide, node
     except ValueError as problem:   # an interrupted run may not have reached the window
         statistics = [{'index': i, 'error': str(problem)} for i in collector.pantographs]
     simulated = node.step * settings.exchange_step
+    stepper = side.dynamics.stepper
+    modal = None
+    if isinstance(stepper, ModalStepper):
+        modal = {'modes': len(stepper.omega), 'fmax_hz': settings.modal_fmax,
+                 'steps_with_slack_droppers': stepper.slack_steps,
+                 'lowest_dropper_tension_N': stepper.lowest_tension}
     return {
         'complete': complete,
         'stopped_at_step': None if complete else node.step,
@@ -126,5 +133,6 @@ def _summary(scenario: Scenario, settings: RunSettings, side: CatenarySide, node
         'setup_s': setup,
         'simulated_s': simulated,
         'real_time_factor': simulated / (wall - setup) if wall > setup else None,
+        'modal': modal,
         'version': __version__,
     }

@@ -8,12 +8,12 @@ same calls in the same order on the same objects, message by message, so both gi
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from catenary_sim.config import Scenario
-from catenary_sim.dynamics import CatenaryDynamics, WireState, exchange_step_ns
+from catenary_sim.dynamics import DEFAULT_MODAL_FMAX, CatenaryDynamics, WireState, exchange_step_ns
 from catenary_sim.mesh import Array
 from catenary_sim.model import CatenaryModel
 from catenary_sim.pantograph import CONTACT_MODELS, ContactState, PantographDynamics
@@ -39,6 +39,8 @@ class RunSettings:
     catenary_time_step: float | None = None
     """None: the largest stable sub-step (with a margin) that divides the exchange step."""
     contact: str = 'penalty'
+    modal_fmax: float = DEFAULT_MODAL_FMAX
+    """Hz: with the modal stepper, the modes kept."""
     start: float | None = None
     """Position of the last pantograph at t = 0; None: the start of the second span."""
     end: float | None = None
@@ -72,6 +74,11 @@ def check_settings(scenario: Scenario, settings: RunSettings) -> list[str]:
     if start < 0 or end <= start:
         problems.append(f'start/end: the last pantograph would run from {start:g} m to {end:g} m; expected '
                         f'0 ≤ start < end ≤ {line.length:g} m')
+    elif start + (settings.pantographs - 1) * settings.spacing > line.analysis_window[0]:
+        problems.append(f'start: the leading pantograph would start at x = '
+                        f'{start + (settings.pantographs - 1) * settings.spacing:g} m, inside or past the analysis '
+                        f'window ({line.analysis_window[0]:g}-{line.analysis_window[1]:g} m); every pantograph must '
+                        'run into the window from before it (start earlier, or analyse later spans)')
     elif settings.speed > 0 and settings.exchange_step > 0:
         steps = exchange_steps(start, end, settings)
         leading = start + (settings.pantographs - 1) * settings.spacing + settings.speed * steps * \
@@ -95,26 +102,6 @@ def run_span(scenario: Scenario, settings: RunSettings) -> tuple[float, float]:
     return start, end
 
 
-@dataclass
-class PantographRecord:
-    """Per exchange step, for one pantograph: the wire under it and its answer (SI)."""
-
-    position: list[float] = field(default_factory=list)
-    wire_height: list[float] = field(default_factory=list)
-    wire_velocity: list[float] = field(default_factory=list)
-    force: list[float] = field(default_factory=list)
-    in_contact: list[bool] = field(default_factory=list)
-    head_height: list[float] = field(default_factory=list)
-
-    def append(self, position: float, wire_height: float, wire_velocity: float, state: ContactState) -> None:
-        self.position.append(position)
-        self.wire_height.append(wire_height)
-        self.wire_velocity.append(wire_velocity)
-        self.force.append(state.force)
-        self.in_contact.append(state.in_contact)
-        self.head_height.append(state.head_height)
-
-
 class CatenarySide:
     """The catenary of a run: its dynamics, the moving contact points and the number of exchange steps."""
 
@@ -132,7 +119,7 @@ class CatenarySide:
         self.steps = exchange_steps(start, end, settings)
         """Number of exchange steps of the run."""
         self.dynamics = CatenaryDynamics(model, settings.stepper, settings.exchange_step, settings.speed,
-                                         settings.catenary_time_step)
+                                         settings.catenary_time_step, settings.modal_fmax)
         uplift = scenario.pantograph.static_uplift(settings.speed)
         self.dynamics.start(self.start_positions, np.full(settings.pantographs, uplift))
 
@@ -150,8 +137,10 @@ class CatenarySide:
 
 
 def make_pantographs(scenario: Scenario, settings: RunSettings) -> list[PantographDynamics]:
-    """The run's pantographs, pantograph 0 leading."""
-    return [PantographDynamics(scenario.pantograph, settings.speed, settings.stepper, settings.exchange_step,
+    """The run's pantographs, pantograph 0 leading, integrated with the run's scheme (with central
+    differences when the catenary is modal: a pantograph's discrete dampers are not modal)."""
+    scheme = 'central-difference' if settings.stepper == 'modal' else settings.stepper
+    return [PantographDynamics(scenario.pantograph, settings.speed, scheme, settings.exchange_step,
                                contact=settings.contact) for _ in range(settings.pantographs)]
 
 

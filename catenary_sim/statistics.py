@@ -52,7 +52,8 @@ class Statistics:
     min_N: float
     loss_of_contact_pct: float
     separation_ratio: float
-    max_uplift_mm: float
+    max_uplift_mm: float | None
+    """None when the window holds no support"""
     samples: int
 
     def as_dict(self) -> dict[str, float]:
@@ -67,11 +68,11 @@ def low_pass(force: Array, sample_rate: float, cutoff: float = LOW_PASS_HZ) -> A
     return signal.sosfiltfilt(sections, force)
 
 
-def _summarise(force: Array, raw: Array, separated_ratio: float, uplift: float) -> Statistics:
+def _summarise(force: Array, raw: Array, separated_ratio: float, uplift: float | None) -> Statistics:
     mean, std = float(force.mean()), float(force.std())
     loss = float(np.mean(raw <= 0.0) * 100.0)
     return Statistics(mean, std, mean + 3 * std, mean - 3 * std, float(force.max()), float(force.min()), loss,
-                      separated_ratio, uplift * 1e3, int(force.size))
+                      separated_ratio, None if uplift is None else uplift * 1e3, int(force.size))
 
 
 def contact_statistics(series: ForceSeries, window: tuple[float, float], cutoff: float | None = LOW_PASS_HZ
@@ -91,6 +92,6 @@ def contact_statistics(series: ForceSeries, window: tuple[float, float], cutoff:
         rate = 1.0 / float(np.median(np.diff(series.time)))
         force = low_pass(force, rate, cutoff)
     supports = (series.support_positions >= start) & (series.support_positions <= end)
-    uplift = float(series.support_uplift[np.ix_(inside, supports)].max()) if supports.any() else float('nan')
+    uplift = float(series.support_uplift[np.ix_(inside, supports)].max()) if supports.any() else None
     separated = float(np.mean(series.force <= 0.0))
     return _summarise(force[inside], series.force[inside], separated, uplift)

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.linalg import expm
 from numpy.typing import NDArray
 
 from catenary_sim.linalg import factorise_spd
@@ -64,7 +65,7 @@ class TensionOnlySprings:
             out[self.upper[slack]] += tension[slack]
             out[self.lower[slack]] -= tension[slack]
 
-STEPPERS = ('central-difference', 'euler', 'symplectic-euler', 'newmark')
+STEPPERS = ('central-difference', 'euler', 'symplectic-euler', 'newmark', 'modal')
 EXPLICIT = ('central-difference', 'euler', 'symplectic-euler')
 NEWMARK_ITERATIONS = 20
 """Most active-set iterations on slack springs in one Newmark step (the set usually settles in one or two)."""
@@ -119,18 +120,37 @@ class SecondOrderSystem:
 def stable_step(system: SecondOrderSystem, scheme: str) -> float:
     """The largest stable time step (s) of an explicit scheme on this system (inf if no limit).
 
-    Central differences and symplectic Euler: Δt ≤ (2/ω)(√(1+ξ²) − ξ) at ω = ω_max, ξ = (α/ω + βω)/2.
-    Discrete dampers (``damping``) are left out, which errs on the safe side only for Rayleigh-dominated
-    systems; the pantographs' steps are far below their limits. Forward Euler grows every mode unless 1 − 2ξωΔt + ω²Δt² < 1, i.e. Δt < 2ξ/ω = α/ω² + β: without
-    damping it has no stable step at all.
+    The binding mode is the highest, ω_max, with its Rayleigh damping ratio ξ = (α/ω + βω)/2. The limit is
+    found on that single mode from the scheme's own update: its amplification matrix is built by advancing
+    each unit state once, and Δt is bisected (to 1e-9 relative) for a spectral radius ≤ 1. So the limit is
+    that of the code as written: for central differences with the extrapolated damping velocity it is
+    below the textbook (2/ω)(√(1+ξ²) − ξ), which holds for damping with the lagged velocity (symplectic
+    Euler); forward Euler is stable only below about α/ω² + β, and never without damping (limit 0).
+    Discrete dampers (``damping``) are left out; the pantographs' steps are far below their limits.
     """
     omega = system.highest_frequency
     if omega == 0.0:
         return math.inf
-    xi = (system.alpha / omega + system.beta * omega) / 2
-    if scheme == 'euler':
-        return system.alpha / omega**2 + system.beta
-    return 2.0 / omega * (math.sqrt(1.0 + xi**2) - xi)
+    probe = SecondOrderSystem(sp.csr_matrix([[1.0]]), sp.csr_matrix([[omega**2]]), system.alpha, system.beta)
+
+    def spectral_radius(dt: float) -> float:
+        stepper = _SCHEMES[scheme](probe, dt, check_stability=False)  # type: ignore[call-arg]
+        columns = []
+        for u, v, a in np.eye(3):
+            stepper.state = StepperState(np.array([u]), np.array([v]), np.array([a]))
+            stepper.advance(np.zeros(1))
+            columns.append([stepper.state.u[0], stepper.state.v[0], stepper.state.a[0]])
+        return float(np.abs(np.linalg.eigvals(np.array(columns).T)).max())
+
+    low, high = 0.0, 2.0 / omega
+    if spectral_radius(high) <= 1.0 + 1e-12:
+        return high
+    if spectral_radius(1e-4 * high) > 1.0 + 1e-12:   # unstable even at a tiny step (undamped forward Euler)
+        return 0.0
+    while high - low > 1e-9 * high:
+        middle = (low + high) / 2
+        low, high = (middle, high) if spectral_radius(middle) <= 1.0 + 1e-12 else (low, middle)
+    return low
 
 
 @dataclass
@@ -171,6 +191,14 @@ class Stepper:
     def advance(self, force: Array) -> None:
         """One step of Δt with the external force ``force`` (N) held over it."""
         raise NotImplementedError
+
+    def displacement(self, dofs: IntArray) -> Array:
+        """Current displacements (m) of the given DOFs."""
+        return self.state.u[dofs]
+
+    def velocity(self, dofs: IntArray) -> Array:
+        """Current velocities (m/s) of the given DOFs."""
+        return self.state.v[dofs]
 
     def _net_force(self, u: Array, v: Array, force: Array) -> Array:
         """f + g(u) − K (u + βv) − αMv: the net force (N) at the state (u, v), a new array."""
@@ -339,17 +367,95 @@ class Newmark(Stepper):
             if np.array_equal(now_slack, slack):
                 return a
             slack = now_slack
-        return a
+        raise StepError(f'Newmark: the set of slack springs did not settle in {NEWMARK_ITERATIONS} iterations at '
+                        f'step {self.state.step}; take a smaller time step')
+
+
+@dataclass
+class ModalStepper(Stepper):
+    """Modal superposition: each mode q̈ + 2ξωq̇ + ω²q = φᵀf integrated exactly for the held force.
+
+    With Rayleigh damping every mode keeps its own ξ = (α/ω + βω)/2. The step is the exact transition of
+    each mode over Δt (the matrix exponential of its 2×2 system, augmented by the constant load), so it is
+    unconditionally stable and its only errors are the modes left out and the held force. Its state holds
+    the modal coordinates q, q̇; displacements are Φ q, evaluated only where asked.
+
+    The modal model is linear: tension-only springs cannot slacken in it. Where they would (their tension
+    P + k B Φ q below zero) the steps are counted in ``slack_steps`` and the lowest tension kept in
+    ``lowest_tension`` (N), so that a run can say where its linear result is not to be trusted.
+    """
+
+    omega: Array = field(default_factory=lambda: np.zeros(0))
+    """rad/s"""
+    shapes: Array = field(default_factory=lambda: np.zeros((0, 0)))
+    """mass-normalised, DOFs × modes"""
+
+    name = 'modal'
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        s = self.system
+        if self.shapes.shape != (s.size, len(self.omega)) or not len(self.omega):
+            raise StepError(f'modal stepper: expected shapes of {s.size} DOFs × the {len(self.omega)} modes given')
+        xi = (s.alpha / np.maximum(self.omega, 1e-300) + s.beta * self.omega) / 2
+        blocks = np.zeros((len(self.omega), 3, 3))
+        blocks[:, 0, 1] = 1.0
+        blocks[:, 1, 0] = -self.omega**2
+        blocks[:, 1, 1] = -2 * xi * self.omega
+        blocks[:, 1, 2] = 1.0
+        transition = expm(blocks * self.dt)
+        self._transition = transition[:, :2, :2]
+        self._load = transition[:, :2, 2]
+        self._projection = (s.mass @ self.shapes).T          # Φᵀ M: modal coordinates of a displacement
+        self.slack_steps = 0
+        self.lowest_tension: float | None = None
+        self._springs = None
+        if s.nonlinear is not None:
+            self.lowest_tension = np.inf
+            springs = s.nonlinear
+            self._springs = (springs.preload, springs.stiffness, springs.elongation @ self.shapes)
+
+    def start(self, u: Array, v: Array, force: Array) -> None:
+        q, q_dot = self._projection @ u, self._projection @ v
+        self.state = StepperState(q, q_dot, np.zeros_like(q))
+
+    def advance(self, force: Array) -> None:
+        s = self.state
+        loaded = np.flatnonzero(force)
+        modal_force = self.shapes[loaded].T @ force[loaded]
+        t = self._transition
+        q = t[:, 0, 0] * s.u + t[:, 0, 1] * s.v + self._load[:, 0] * modal_force
+        s.v = t[:, 1, 0] * s.u + t[:, 1, 1] * s.v + self._load[:, 1] * modal_force
+        s.u = q
+        s.step += 1
+        if self._springs is not None:
+            preload, stiffness, elongation = self._springs
+            tension = preload + stiffness * (elongation @ q)
+            lowest = float(tension.min())
+            self.lowest_tension = min(self.lowest_tension, lowest)  # type: ignore[type-var]
+            self.slack_steps += lowest < 0.0
+
+    def displacement(self, dofs: IntArray) -> Array:
+        return self.shapes[dofs] @ self.state.u
+
+    def velocity(self, dofs: IntArray) -> Array:
+        return self.shapes[dofs] @ self.state.v
 
 
 _SCHEMES: dict[str, type[Stepper]] = {cls.name: cls for cls in (CentralDifference, ForwardEuler,
-                                                                 SymplecticEuler, Newmark)}
+                                                                 SymplecticEuler, Newmark, ModalStepper)}
 
 
-def make_stepper(name: str, system: SecondOrderSystem, dt: float, check_stability: bool = True) -> Stepper:
-    """A stepper by name (one of STEPPERS) for ``system`` with step ``dt`` (s)."""
+def make_stepper(name: str, system: SecondOrderSystem, dt: float, check_stability: bool = True,
+                 modes: tuple[Array, Array] | None = None) -> Stepper:
+    """A stepper by name (one of STEPPERS) for ``system`` with step ``dt`` (s); the modal one needs
+    ``modes`` = (ω in rad/s, mass-normalised shapes)."""
     if name not in _SCHEMES:
         raise StepError(f'stepper: got {name!r}; expected one of {", ".join(STEPPERS)}')
     if name in EXPLICIT:
         return _SCHEMES[name](system, dt, check_stability=check_stability)  # type: ignore[call-arg]
+    if name == 'modal':
+        if modes is None:
+            raise StepError('the modal stepper needs the modes of the system')
+        return ModalStepper(system, dt, omega=modes[0], shapes=modes[1])
     return _SCHEMES[name](system, dt)

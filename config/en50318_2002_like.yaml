@@ -52,7 +52,6 @@ pantograph:                      # DESIGN §9: 2-mass pantograph, head first
   dampings: [10 N*s/m, 90 N*s/m]
   static_uplift:
     constant: 117 N              # DESIGN §9: chosen so that Fm sits mid-range (the standard's value unavailable)
-  uplift_on: 1                   # on the frame
   contact_stiffness: 50 kN/m     # DESIGN §9
 
 train:

@@ -51,14 +51,14 @@ damping:
 pantograph:
   # Head first. Masses and stiffnesses from Bruni 2015; their ordering is assumed (the physically sound
   # reading): head 7.5 kg on 7000 N/m to a 9.0 kg frame, frame on 15500 N/m to a 6.0 kg lower frame,
-  # lower frame on 160 N/m to the roof.
+  # lower frame on 160 N/m to the roof. Where the static uplift acts (the lowest mass, in that reading)
+  # does not enter the model: a constant force only sets the static equilibrium, about which it moves.
   masses: [7.5 kg, 9.0 kg, 6.0 kg]
   stiffnesses: [7000 N/m, 15500 N/m, 160 N/m]
   dampings: [0 N*s/m, 0 N*s/m, 100 N*s/m]      # assumed
   static_uplift:                 # Bruni 2015: F0 = 0.00097 v^2 + 70 N, v in km/h
     constant: 70 N
     quadratic: 0.00097 N/(km/h)^2
-  uplift_on: 2                   # assumed: the uplift acts on the lowest mass
   contact_stiffness: 50 kN/m     # Bruni 2015: penalty contact
 
 train:

@@ -141,3 +141,12 @@ def test_rigid_droppers_cannot_be_tension_only():
     errors = _errors(data)
     assert len(errors) == 1 and errors[0].startswith('droppers.model: rigid droppers take no axial_stiffness, '
                                                      'tension_only: true')
+
+
+@pytest.mark.parametrize('section, key', [('train', 'spacing'), ('line', 'contact_wire_presag'),
+                                          ('droppers', 'messenger_clamp_mass')])
+def test_null_is_refused_where_a_value_is_expected(section, key):
+    data = _base()
+    data[section][key] = None
+    errors = _errors(data)
+    assert len(errors) == 1 and errors[0].startswith(f'{section}.{key}: got null; expected')

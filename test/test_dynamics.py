@@ -18,7 +18,7 @@ def _separates_on_rigid_wire(speed: float, contact: str, exchange_step: float = 
 
     It starts at a crest (wire velocity zero) and runs two wavelengths."""
     config = Pantograph(masses=(MASS,), stiffnesses=(0.0,), dampings=(0.0,), uplift_constant=LIFT,
-                        uplift_quadratic=0.0, uplift_on=0, contact_stiffness=1e8)
+                        uplift_quadratic=0.0, contact_stiffness=1e8)
     pantograph = PantographDynamics(config, speed, 'central-difference', exchange_step, contact=contact)
     k = 2 * np.pi / WAVELENGTH
     for step in range(int(2 * WAVELENGTH / speed / exchange_step)):

@@ -59,7 +59,7 @@ def test_bag_holds_every_exchanged_message(two_pantograph_run):
     for i in (0, 1):
         assert counts[uplift_topic(i)] == counts[contact_force_topic(i)] == steps
     assert counts['/clock'] == counts['/catenary/supports'] == steps
-    assert counts['/catenary/state'] >= steps // 20
+    assert counts['/catenary/state'] == -(-steps // 20)  # every 20 ms, from step 0
     assert types['/clock'] == 'rosgraph_msgs/msg/Clock' and types[uplift_topic(0)] == m.UPLIFT
     assert sum(counts.values()) == result.summary['recorded_messages']
 
@@ -116,7 +116,8 @@ def test_an_interrupted_run_leaves_a_closed_bag_and_an_incomplete_summary(scenar
 
 @pytest.mark.parametrize('overrides, message', [
     (dict(speed=0.0), 'speed: got 0.0 m/s; expected a speed > 0 m/s'),
-    (dict(pantographs=9, spacing=50.0), 'past the end of the line at 315 m'),
+    (dict(pantographs=2, spacing=60.0, end=300.0), 'past the end of the line at 315 m'),
+    (dict(pantographs=3, spacing=50.0), 'inside or past the analysis window'),
     (dict(pantographs=2), 'spacing: got 0.0 m; 2 pantographs need a spacing > 0 m'),
     (dict(start=400.0), 'start/end'),
 ])
@@ -145,7 +146,18 @@ def test_run_command_writes_bag_and_summary(tmp_path, capsys):
     assert (out / 'metadata.yaml').is_file() and len(list(out.glob('*.mcap'))) == 1
 
 
-def test_run_command_refuses_an_existing_directory(tmp_path):
+def test_run_command_refuses_an_existing_directory(tmp_path, capsys):
     (tmp_path / 'taken').mkdir()
-    with pytest.raises(SystemExit, match='exists; a run writes a new directory'):
-        main(['run', 'seed_tgv', '--out', str(tmp_path / 'taken')])
+    assert main(['run', 'seed_tgv', '--out', str(tmp_path / 'taken')]) == 2
+    assert 'exists; a run writes a new directory' in capsys.readouterr().err
+
+
+@pytest.mark.parametrize('arguments, message', [
+    (['--time-step', '0'], 'catenary time step: got 0.0 s; expected a step > 0 s'),
+    (['--exchange-step', '0.004', '--time-step', '0.004'], 'stable on this model only below'),
+    (['--pantographs', '9', '--spacing', '50'], 'inside or past the analysis window'),
+])
+def test_run_command_reports_bad_settings_in_a_line(tmp_path, capsys, arguments, message):
+    assert main(['run', 'seed_tgv', '--out', str(tmp_path / 'x'), *arguments]) == 2
+    error = capsys.readouterr().err
+    assert message in error and 'Traceback' not in error

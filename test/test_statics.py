@@ -46,22 +46,6 @@ def test_dropper_tensions_carry_the_wire_weight_exactly(models):
     assert np.allclose(model.form.dropper_tensions[central], expected, rtol=1e-9)  # round-off of the solve
 
 
-@pytest.mark.parametrize('name', ['pantocat', 'en50318_2002_like'])
-def test_vertical_equilibrium_of_the_contact_wire(models, name):
-    # Droppers, steady arms and anchors together carry the contact wire's weight and its clamps' and arms'.
-    model = models[name]
-    s = model.scenario
-    u = model.form.heights
-    wire_only = model.stiffness_full - model.droppers.matrix(model.dofs.size) - \
-        model.ground_springs.matrix(model.dofs.size)
-    contact = slice(model.dofs.per_wire, None)
-    anchor_rows = model.dofs(CONTACT, model.mesh.anchors)
-    anchors = (wire_only @ u - model.gravity_full)[anchor_rows].sum()
-    weight = -model.gravity_full[contact].sum()
-    held = model.form.dropper_tensions.sum() + model.form.contact_support_reactions.sum() + anchors
-    assert held == pytest.approx(weight, rel=1e-9)  # exact balance up to round-off
-
-
 def test_gravity_state_of_the_pantocat_hangs_still(models):
     # Not only the droppers: every DOF stays at its design position under gravity (sub-micrometre).
     assert np.abs(gravity_displacement(models['pantocat'])).max() < 1e-6

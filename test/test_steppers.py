@@ -95,6 +95,21 @@ def test_a_step_above_the_stable_limit_is_refused(released_catenary):
     make_stepper('newmark', system, 100 * limit)  # implicit: unconditionally stable
 
 
+@pytest.mark.parametrize('scheme', ['central-difference', 'symplectic-euler', 'euler'])
+def test_the_stable_limit_is_the_schemes_own_with_damping(scheme):
+    # One mode, ω = 20 rad/s with ξ = 0.2 from Rayleigh β = 0.02 s (the damping ratio PantoCat's highest
+    # mode has): 1000 steps at 0.99 of the limit must stay bounded (below the start), at 1.02 of it grow
+    # past 10× (the spectral radius exceeds 1 by a margin that compounds over 1000 steps).
+    system = SecondOrderSystem(sp.csr_matrix([[1.0]]), sp.csr_matrix([[400.0]]), 0.0, 0.02)
+    limit = stable_step(system, scheme)
+    for factor, bounded in ((0.99, True), (1.02, False)):
+        stepper = make_stepper(scheme, system, factor * limit, check_stability=False)
+        stepper.start(np.array([1.0]), np.array([0.0]), np.zeros(1))
+        for _ in range(1000):
+            stepper.advance(np.zeros(1))
+        assert (abs(stepper.state.u[0]) < 1.0) == bounded, (scheme, factor)
+
+
 def test_stable_limit_matches_the_oscillator_formula():
     # One mass on one spring, undamped: Δt_crit = 2/ω exactly (eigenvalues of a 1×1 system: exact).
     system = SecondOrderSystem(sp.csr_matrix([[2.0]]), sp.csr_matrix([[800.0]]))
@@ -112,3 +127,35 @@ def test_explicit_schemes_refuse_a_consistent_mass(released_catenary):
     consistent = SecondOrderSystem(system.mass + sp.eye(system.size, k=1) * 1e-3, system.stiffness)
     with pytest.raises(StepError, match='explicit schemes need a lumped'):
         make_stepper('central-difference', consistent, 1e-4)
+
+
+def test_newmark_solves_slack_droppers_exactly(scenarios):
+    # One Newmark step with droppers going slack must satisfy its implicit equation
+    # (M + Δt/2 C + Δt²/4 K) a = f − K u_p − C v_p + g(u_p + Δt²/4 a), g the slack correction at the END of
+    # the step: the active-set/Woodbury solution leaves only round-off (1e-9 of the load).
+    from catenary_sim.dynamics import slack_droppers
+    model = build_model(with_spans(scenarios['pantocat'], 3))
+    damping = model.scenario.damping
+    springs = slack_droppers(model)
+    system = SecondOrderSystem(model.mass, model.stiffness, damping.rayleigh_alpha, damping.rayleigh_beta,
+                               nonlinear=springs)
+    middle = 1.5 * model.scenario.line.span_length  # the dropper at mid-span of the central span
+    load = model.contact_wire_operator([middle]).T.toarray()[:, 0] * 400.0
+    u0, slack = StaticSolver(model).solve(load[:, None])
+    assert slack.sum() >= 1
+    dt = 1e-3
+    stepper = make_stepper('newmark', system, dt)
+    stepper.start(u0[:, 0], np.zeros(system.size), load)
+    before = stepper.state.copy()
+    stepper.advance(load)
+    c = dt**2 / 4
+    damping_matrix = damping.rayleigh_alpha * system.mass + damping.rayleigh_beta * system.stiffness
+    u_predicted = before.u + dt * before.v + c * before.a
+    v_predicted = before.v + dt / 2 * before.a
+    a = stepper.state.a
+    g = np.zeros(system.size)
+    springs.add_force(stepper.state.u, g)
+    assert np.any(g != 0)
+    effective = system.mass + dt / 2 * damping_matrix + c * system.stiffness
+    residual = effective @ a - (load - system.stiffness @ u_predicted - damping_matrix @ v_predicted + g)
+    assert np.abs(residual).max() < 1e-9 * np.abs(load).max()

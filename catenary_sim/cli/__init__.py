@@ -8,6 +8,15 @@ from collections.abc import Sequence
 from catenary_sim import __version__
 from catenary_sim.cli import analytic, figures, run, statics, validate
 from catenary_sim.config import ConfigError
+from catenary_sim.formfinding import FormFindingError
+from catenary_sim.recording import RecordingError
+from catenary_sim.runner import LockstepStalled
+from catenary_sim.simulation import RunError
+from catenary_sim.steppers import StepError
+
+USER_ERRORS = (ConfigError, FormFindingError, RunError, StepError, LockstepStalled, RecordingError,
+               FileExistsError)
+"""Errors that are the input's, reported in one line (exit status 2) rather than as a traceback."""
 
 SUBCOMMANDS = (run, validate, figures, statics, analytic)
 
@@ -33,6 +42,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         return int(args.run(args) or 0)
-    except ConfigError as error:
+    except USER_ERRORS as error:
         print(f'catenary-sim: {error}', file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print('catenary-sim: interrupted', file=sys.stderr)
+        return 130

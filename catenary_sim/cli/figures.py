@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 from catenary_sim.cli.run import execute
@@ -31,8 +32,12 @@ def _recorded_series(name: str, stepper: str, out: Path, pantograph: int):
     scenario = load_scenario(name)
     settings = RunSettings.from_scenario(scenario, stepper=stepper)
     directory = out / f'{name}-{stepper}'
-    if not directory.exists():
-        execute(scenario, settings, directory)
+    if directory.exists():
+        summary = directory / 'summary.json'
+        if not summary.is_file() or not json.loads(summary.read_text()).get('complete'):
+            raise FileExistsError(f'{directory} holds an incomplete run; remove it to run it again')
+    elif not execute(scenario, settings, directory).summary['complete']:
+        raise KeyboardInterrupt
     collector, _ = read_bag(directory)
     return scenario, settings, collector.series(pantograph, settings.exchange_step)
 

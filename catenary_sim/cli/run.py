@@ -9,10 +9,11 @@ from pathlib import Path
 from typing import Any
 
 from catenary_sim.config import DEFAULT_SCENARIO, load_scenario
+from catenary_sim.dynamics import DEFAULT_MODAL_FMAX
 from catenary_sim.pantograph import CONTACT_MODELS
 from catenary_sim.runner import RunResult, run_in_process
-from catenary_sim.simulation import DEFAULT_EXCHANGE_STEP, RunError, RunSettings
-from catenary_sim.steppers import STEPPERS, StepError
+from catenary_sim.simulation import DEFAULT_EXCHANGE_STEP, RunSettings
+from catenary_sim.steppers import STEPPERS
 from catenary_sim.units import KMH
 
 
@@ -25,6 +26,8 @@ def add_run_options(parser: argparse.ArgumentParser) -> None:
                              'the head follows the wire while in contact)')
     parser.add_argument('--exchange-step', type=float, default=DEFAULT_EXCHANGE_STEP, metavar='S',
                         help=f'lock-step exchange step in s (default {DEFAULT_EXCHANGE_STEP:g})')
+    parser.add_argument('--modal-fmax', type=float, default=DEFAULT_MODAL_FMAX, metavar='HZ',
+                        help=f'with --stepper modal: keep every mode below this (default {DEFAULT_MODAL_FMAX:g} Hz)')
     parser.add_argument('--time-step', type=float, metavar='S',
                         help='catenary time step in s, dividing the exchange step (default: the largest stable '
                              'one with a 10 %% margin)')
@@ -55,7 +58,7 @@ def settings_from_args(scenario: Any, args: argparse.Namespace, speed_kmh: float
     return RunSettings.from_scenario(
         scenario, speed=None if kmh is None else kmh * KMH, pantographs=getattr(args, 'pantographs', None),
         spacing=getattr(args, 'spacing', None), stepper=args.stepper, contact=args.contact,
-        exchange_step=args.exchange_step, catenary_time_step=args.time_step)
+        exchange_step=args.exchange_step, catenary_time_step=args.time_step, modal_fmax=args.modal_fmax)
 
 
 def default_directory(name: str, settings: RunSettings) -> Path:
@@ -100,17 +103,14 @@ def interrupt_on_sigterm() -> None:
 
 
 def execute(scenario: Any, settings: RunSettings, directory: Path | None) -> RunResult:
-    """Run with progress on stderr; bad settings exit with their message."""
+    """Run with progress on stderr (bad settings raise errors that ``catenary-sim`` reports in a line)."""
     directory = directory or default_directory(scenario.name, settings)
     progress = ProgressLine(f'{scenario.name} {settings.speed / KMH:.0f} km/h')
     interrupt_on_sigterm()
     try:
-        result = run_in_process(scenario, settings, directory, progress)
-    except (RunError, StepError, FileExistsError, ValueError) as problem:
-        raise SystemExit(f'catenary-sim: {problem}') from None
+        return run_in_process(scenario, settings, directory, progress)
     finally:
         progress.done()
-    return result
 
 
 STATISTICS = (('mean_N', 'Fm [N]'), ('std_N', 'sigma [N]'), ('stat_max_N', 'Fm+3s [N]'),
@@ -131,6 +131,10 @@ def format_summary(summary: dict[str, Any]) -> str:
             lines.append(f"{p['index']:>11}  {p['error']}")
             continue
         lines.append('  '.join([f"{p['index']:>11}"] + [f'{p[key]:11.3f}' for key, _ in STATISTICS]))
+    if summary.get('modal'):
+        modal = summary['modal']
+        lines.append(f"modal: {modal['modes']} modes below {modal['fmax_hz']:g} Hz; the linear catenary had droppers "
+                     f"that should have slackened in {modal['steps_with_slack_droppers']} steps")
     state = 'complete' if summary['complete'] else f"INCOMPLETE ({summary['reason']}) at step " \
                                                    f"{summary['stopped_at_step']}"
     lines.append(f"{state}: {summary['exchange_steps']} exchange steps, wall {summary['wall_s']:.2f} s "

@@ -41,6 +41,9 @@ def run(args: argparse.Namespace) -> int:
         if directory.exists():
             raise SystemExit(f'catenary-sim: {directory} exists; remove it or give another --out')
         result = execute(scenario, settings_from_args(scenario, args, speed_kmh=speed), directory)
+        if not result.summary['complete']:
+            print(f"catenary-sim: the {speed} km/h run stopped early ({result.summary['reason']}); no verdict")
+            return 130
         checks += compare(speed, result.summary['pantographs'][0])
     print(format_checks(checks))
     outside = [c for c in checks if not c.inside]

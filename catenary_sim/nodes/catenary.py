@@ -53,8 +53,8 @@ class CatenaryNode:
                                 lambda message, index=i: self.on_contact_force(index, message))
         mesh = side.model.mesh
         self._support_nodes = mesh.interior_supports
-        stride = max(1, round(snapshot_spacing / side.model.scenario.discretisation.element_length))
-        self._snapshot_nodes = np.arange(0, len(mesh.x), stride)
+        grid = np.arange(0.0, mesh.x[-1] + snapshot_spacing / 2, snapshot_spacing)
+        self._snapshot_nodes = np.unique(np.abs(mesh.x[None, :] - grid[:, None]).argmin(axis=1))
         self._snapshot_every = max(1, round(snapshot_period / side.settings.exchange_step))
         self._status_every = max(1, round(status_period / side.settings.exchange_step))
         self._started: float | None = None

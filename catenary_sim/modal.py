@@ -1,0 +1,92 @@
+"""Modal analysis of the catenary (paper §4.2): natural frequencies and mass-normalised mode shapes.
+
+The generalised eigenproblem K φ = ω² M φ is solved by ARPACK in shift-invert mode about zero (the lowest
+modes of a sparse problem, one factorisation of K), or densely by LAPACK for small models; for "every mode
+below f_max" the number of modes asked for grows until the highest one found lies above f_max. Shapes are
+normalised so that Φᵀ M Φ = I.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.linalg
+import scipy.sparse.linalg as spla
+
+from catenary_sim.config import Scenario
+from catenary_sim.mesh import Array
+from catenary_sim.model import CatenaryModel, build_model
+
+DENSE_LIMIT = 3000
+"""Up to this many DOFs the eigenproblem is solved densely (LAPACK), faster than ARPACK for many modes."""
+FIRST_REQUEST = 64
+"""Modes asked for first when searching all modes below a frequency; doubled until enough."""
+
+
+@dataclass(frozen=True)
+class Modes:
+    """Natural circular frequencies ω (rad/s, ascending) and mass-normalised shapes Φ (DOFs × modes)."""
+
+    omega: Array
+    shapes: Array
+
+    @property
+    def frequencies(self) -> Array:
+        """Natural frequencies, Hz."""
+        return self.omega / (2 * np.pi)
+
+    @property
+    def count(self) -> int:
+        return len(self.omega)
+
+    def truncated(self, count: int) -> Modes:
+        """The lowest ``count`` modes."""
+        return Modes(self.omega[:count], self.shapes[:, :count])
+
+
+def compute_modes(stiffness: sp.spmatrix, mass: sp.spmatrix, count: int | None = None,
+                  fmax: float | None = None) -> Modes:
+    """The lowest ``count`` modes, or every mode below ``fmax`` (Hz) — exactly one of the two."""
+    if (count is None) == (fmax is None):
+        raise ValueError('modes: give either a number of modes or a highest frequency, not both or neither')
+    size = stiffness.shape[0]
+    if count is not None:
+        if not 1 <= count < size - 1:
+            raise ValueError(f'modes: got {count}; expected 1 to {size - 2} for this model')
+        return _lowest(stiffness, mass, count)
+    if not fmax > 0:
+        raise ValueError(f'fmax: got {fmax} Hz; expected a frequency > 0 Hz')
+    request = min(FIRST_REQUEST, size - 2)
+    while True:
+        modes = _lowest(stiffness, mass, request)
+        if modes.frequencies[-1] > fmax or request == size - 2:
+            return modes.truncated(int(np.searchsorted(modes.frequencies, fmax, side='right')))
+        request = min(2 * request, size - 2)
+
+
+def _lowest(stiffness: sp.spmatrix, mass: sp.spmatrix, count: int) -> Modes:
+    if stiffness.shape[0] <= DENSE_LIMIT:
+        values, vectors = scipy.linalg.eigh(stiffness.toarray(), mass.toarray(), subset_by_index=[0, count - 1],
+                                            driver='gvx')
+    else:
+        values, vectors = spla.eigsh(sp.csc_matrix(stiffness), k=count, M=sp.csc_matrix(mass), sigma=0.0,
+                                     which='LM')
+    order = np.argsort(values)
+    values, vectors = values[order], vectors[:, order]
+    norms = np.sqrt(np.einsum('ij,ij->j', vectors, mass @ vectors))
+    return Modes(np.sqrt(np.maximum(values, 0.0)), vectors / norms)
+
+
+def with_mass_matrix(scenario: Scenario, kind: str) -> Scenario:
+    """The scenario with its FE mass matrix set to 'lumped' or 'consistent'."""
+    return dataclasses.replace(scenario, discretisation=dataclasses.replace(scenario.discretisation,
+                                                                            mass_matrix=kind))
+
+
+def catenary_modes(scenario: Scenario, count: int | None = None, fmax: float | None = None,
+                   mass: str = 'consistent') -> tuple[CatenaryModel, Modes]:
+    """The scenario's model (with the chosen mass matrix; the paper uses the consistent one) and its modes."""
+    model = build_model(with_mass_matrix(scenario, mass))
+    return model, compute_modes(model.stiffness, model.mass, count, fmax)
