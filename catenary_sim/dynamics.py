@@ -105,8 +105,10 @@ class CatenaryDynamics:
         self.speed = speed
         self.exchange_step = exchange_step
         damping = model.scenario.damping
-        self.system = SecondOrderSystem(model.mass, model.stiffness, damping.rayleigh_alpha,
-                                        damping.rayleigh_beta, nonlinear=None if linear else slack_droppers(model))
+        # The modal scheme never applies the slack correction (it is linear); it only watches for it.
+        watch_only = scheme == 'modal'
+        self.system = SecondOrderSystem(model.mass, model.stiffness, damping.rayleigh_alpha, damping.rayleigh_beta,
+                                        nonlinear=None if linear and not watch_only else slack_droppers(model))
         self.stable_step = stable_step(self.system, scheme) if scheme in EXPLICIT else math.inf
         if time_step is None:
             limit = min(exchange_step, STABILITY_MARGIN * self.stable_step)
@@ -197,3 +199,35 @@ def moving_force_uplift(model: CatenaryModel, scheme: str, force: float, speed: 
         uplift[k] = dynamics.wire_state(here).height[0] - points.weights(position)[2]
         dynamics.advance(here, np.array([force]))
     return positions, uplift
+
+
+@dataclass(frozen=True)
+class ModalComparison:
+    """Uplift under a moving force by direct integration and by modal superposition with several numbers of
+    modes (paper Fig. 9)."""
+
+    positions: Array
+    """m"""
+    direct: Array
+    """m, central differences"""
+    modal: dict[int, Array]
+    """number of modes → uplift (m)"""
+    highest_frequency: dict[int, float]
+    """number of modes → frequency (Hz) of the highest mode kept"""
+
+    def error(self, count: int) -> float:
+        """max |modal − direct| / max |direct| with ``count`` modes."""
+        return float(np.abs(self.modal[count] - self.direct).max() / np.abs(self.direct).max())
+
+
+def compare_modal_with_direct(model: CatenaryModel, modes: Modes, counts: list[int], force: float, speed: float,
+                              start: float, end: float, step: float = 2.5e-4, direct_substeps: int = 8
+                              ) -> ModalComparison:
+    """Run the moving-force response directly (central differences, ``direct_substeps`` sub-steps per
+    ``step``, so that its own time error is negligible) and by modal superposition (exact per step)."""
+    positions, direct = moving_force_uplift(model, 'central-difference', force, speed, start, end, step,
+                                            time_step=step / direct_substeps)
+    modal = {count: moving_force_uplift(model, 'modal', force, speed, start, end, step,
+                                        modes=modes.truncated(count))[1] for count in counts}
+    return ModalComparison(positions, direct, modal,
+                           {count: float(modes.frequencies[count - 1]) for count in counts})

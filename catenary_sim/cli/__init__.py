@@ -6,7 +6,7 @@ import sys
 from collections.abc import Sequence
 
 from catenary_sim import __version__
-from catenary_sim.cli import analytic, figures, run, statics, validate
+from catenary_sim.cli import analytic, figures, modal, run, statics, validate
 from catenary_sim.config import ConfigError
 from catenary_sim.formfinding import FormFindingError
 from catenary_sim.recording import RecordingError
@@ -18,14 +18,14 @@ USER_ERRORS = (ConfigError, FormFindingError, RunError, StepError, LockstepStall
                FileExistsError)
 """Errors that are the input's, reported in one line (exit status 2) rather than as a traceback."""
 
-SUBCOMMANDS = (run, validate, figures, statics, analytic)
+SUBCOMMANDS = (run, validate, figures, statics, modal, analytic)
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The top-level parser with every sub-command registered."""
     parser = argparse.ArgumentParser(
         prog='catenary-sim',
-        description='Pantograph-catenary dynamics: dynamic runs, statics, analytical models.')
+        description='Pantograph-catenary dynamics: dynamic runs, statics, modal and analytical models.')
     parser.add_argument('--version', action='version', version=f'catenary-sim {__version__}')
     subparsers = parser.add_subparsers(dest='command', metavar='COMMAND')
     for module in SUBCOMMANDS:

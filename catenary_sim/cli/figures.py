@@ -5,14 +5,23 @@ import argparse
 import json
 from pathlib import Path
 
+import numpy as np
+
 from catenary_sim.cli.run import execute
 from catenary_sim.config import load_scenario
+from catenary_sim.dynamics import compare_modal_with_direct
+from catenary_sim.modal import catenary_modes
 from catenary_sim.plots.dynamics import plot_contact_run, plot_scheme_comparison
+from catenary_sim.plots.modal import plot_direct_and_modal, plot_modal_convergence
 from catenary_sim.recording import read_bag
 from catenary_sim.simulation import RunSettings
 from catenary_sim.units import KMH
 
-FIGURES = ('fig7', 'fig8')
+FIGURES = ('fig7', 'fig8', 'fig9')
+FIG9_FMAX = 160.0
+"""Hz: the modes computed for Fig. 9 (all of seed_tgv's 2 477 lie below it)."""
+FIG9_CONVERGENCE_HZ = (10, 20, 30, 50, 75, 100, 150)
+"""Hz: the modal truncations compared."""
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -20,8 +29,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         'figures', help="reproduce the paper's Fig. 7 and Fig. 8 as PNG",
         description="Fig. 7: seed_tgv, wire and pantograph displacement and contact force along the line. "
                     "Fig. 8: seed_tgv_50m (L = 50 m, a train of 7 pantographs), the wire under the 7th "
-                    "pantograph with explicit Euler against central differences. Each figure is drawn from "
-                    "the bags of its runs, kept beside it.")
+                    "pantograph with explicit Euler against central differences. Fig. 9: seed_tgv, the uplift "
+                    "under a moving force by direct integration and by modal superposition, and the convergence "
+                    "of the modal response with the number of modes (fig9-convergence.png). Figures 7 and 8 are "
+                    "drawn from the bags of their runs, kept beside them.")
     parser.add_argument('--only', choices=FIGURES, action='append', help='draw only this figure (repeatable)')
     parser.add_argument('--out', type=Path, default=Path('out/figures'), metavar='DIR',
                         help='folder for the PNG files and the runs (default: out/figures)')
@@ -60,8 +71,27 @@ def fig8(out: Path) -> Path:
                                   scenario.line.analysis_window, title, out / 'fig8.png')
 
 
+def fig9(out: Path) -> Path:
+    scenario = load_scenario('seed_tgv')
+    model, modes = catenary_modes(scenario, fmax=FIG9_FMAX, mass='lumped')
+    counts = [int(np.searchsorted(modes.frequencies, f, side='right')) for f in FIG9_CONVERGENCE_HZ]
+    speed = scenario.train.speed
+    start, end = scenario.line.span_length, scenario.line.analysis_window[1]
+    comparison = compare_modal_with_direct(model, modes, counts, scenario.pantograph.static_uplift(speed),
+                                           speed, start, end)
+    for count in counts:
+        print(f'  {count:5d} modes (to {comparison.highest_frequency[count]:6.1f} Hz): error '
+              f'{100 * comparison.error(count):.2f} %')
+    shown = {count: comparison.modal[count] for count in counts[1::2]}
+    title = f'seed_tgv: {scenario.pantograph.static_uplift(speed):.1f} N moving at {speed / KMH:.0f} km/h'
+    convergence = {'seed_tgv': (np.array(counts), np.array([comparison.highest_frequency[c] for c in counts]),
+                                np.array([comparison.error(c) for c in counts]))}
+    print(f'wrote {plot_modal_convergence(convergence, out / "fig9-convergence.png")}')
+    return plot_direct_and_modal(comparison.positions, comparison.direct, shown, title, out / 'fig9.png')
+
+
 def run(args: argparse.Namespace) -> int:
-    draw = {'fig7': fig7, 'fig8': fig8}
+    draw = {'fig7': fig7, 'fig8': fig8, 'fig9': fig9}
     for name in args.only or FIGURES:
         print(f'wrote {draw[name](args.out)}')
     return 0

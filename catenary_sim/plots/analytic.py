@@ -23,6 +23,7 @@ from catenary_sim.analytic import (
     rigid_wire_critical_speed,
     rigid_wire_min_contact_force,
 )
+from catenary_sim.plots import save_figure
 from catenary_sim.units import KMH
 
 _RIGID_WIRE_SPEED_FRACTIONS = (0.5, 0.8, 1.0, 1.2)
@@ -30,15 +31,6 @@ _CHART_RATIOS = np.linspace(0.3, 2.4, 240)
 _CHART_EPSILONS = np.linspace(0.0, 0.95, 40)
 _RESPONSE_RATIOS = np.linspace(0.6, 1.4, 400)
 _STABLE_MULTIPLIER = 1.0 + 1e-6
-
-
-def _save(figure: Figure, path: str | Path) -> Path:
-    """Write ``figure`` as a PNG to ``path`` (parents created), close it and return the path."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path, dpi=120)
-    plt.close(figure)
-    return path
 
 
 def _mark_speeds(axes: Axes, speeds: dict[str, float]) -> None:
@@ -75,7 +67,7 @@ def plot_rigid_wire(path: str | Path, mass: float, lift_force: float, amplitude:
     profile.set(xlabel='position along the wire x (m)', ylabel='contact force P(x) (N)',
                 title=f'P(x) over one wavelength ({wavelength:g} m); P < 0: contact lost')
     profile.legend()
-    return _save(figure, path)
+    return save_figure(figure, path)
 
 
 def _plot_stability_chart(axes: Axes, span_length: float, stiffness: float, mass: float,
@@ -127,4 +119,4 @@ def plot_mathieu(path: str | Path, span_length: float, stiffness: float, mass: f
     if speed is not None:
         marks['V'] = speed
     _plot_response(response, speeds, marks)
-    return _save(figure, path)
+    return save_figure(figure, path)

@@ -7,16 +7,8 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
+from catenary_sim.plots import save_figure
 from catenary_sim.statistics import ForceSeries, low_pass
-
-
-def _save(figure: plt.Figure, path: Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    figure.tight_layout()
-    figure.savefig(path, dpi=120)
-    plt.close(figure)
-    return path
 
 
 def _mark_window(axis: plt.Axes, window: tuple[float, float]) -> None:
@@ -44,7 +36,7 @@ def plot_contact_run(series: ForceSeries, static_uplift: float, window: tuple[fl
     forces.set_title('contact force (paper Fig. 7-b); zero while separated')
     _mark_window(forces, window)
     forces.legend(loc='upper left')
-    return _save(figure, path)
+    return save_figure(figure, path)
 
 
 def plot_scheme_comparison(reference: ForceSeries, other: ForceSeries, labels: tuple[str, str],
@@ -66,4 +58,4 @@ def plot_scheme_comparison(reference: ForceSeries, other: ForceSeries, labels: t
     difference.set_xlabel('position of the pantograph along the line [m]')
     _mark_window(difference, window)
     difference.legend(loc='upper left')
-    return _save(figure, path)
+    return save_figure(figure, path)

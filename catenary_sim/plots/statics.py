@@ -8,6 +8,7 @@ import numpy as np
 
 from catenary_sim.mesh import CONTACT, MESSENGER, Array
 from catenary_sim.model import CatenaryModel
+from catenary_sim.plots import save_figure
 from catenary_sim.statics import ElasticityProfile
 
 
@@ -55,9 +56,4 @@ def plot_statics(model: CatenaryModel, profile: ElasticityProfile, deflection: A
         for xd in droppers:
             axis.axvline(xd - start, color='0.8', lw=0.6, zorder=0)
         axis.grid(alpha=0.3)
-    figure.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path, dpi=120)
-    plt.close(figure)
-    return path
+    return save_figure(figure, path)
