@@ -15,7 +15,7 @@ setup(
     # interface package); catenary_sim/scenarios and catenary_sim/msg link to them, so both are also package
     # data and the package finds its embedded defaults and message types however it was installed.
     packages=find_packages(include=[PACKAGE, PACKAGE + '.*']),
-    package_data={PACKAGE: ['scenarios/*.yaml', 'msg/*.msg']},
+    package_data={PACKAGE: ['scenarios/*.yaml', 'msg/*.msg', 'dds/*.xml']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
@@ -34,6 +34,8 @@ setup(
     entry_points={
         'console_scripts': [
             'catenary-sim = catenary_sim.cli:main',
+            'catenary_node = catenary_sim.cli.nodes:catenary_node_main',
+            'pantograph_node = catenary_sim.cli.nodes:pantograph_node_main',
         ],
     },
 )

@@ -23,6 +23,7 @@ from catenary_sim.recording import SCENARIO_KEY, SETTINGS_KEY, BagRecorder, Seri
 from catenary_sim.simulation import CatenarySide, RunSettings, make_pantographs
 from catenary_sim.statistics import contact_statistics
 from catenary_sim.steppers import ModalStepper
+from catenary_sim.transport import Transport
 from catenary_sim.transport.inprocess import InProcessTransport
 from catenary_sim.units import KMH
 
@@ -52,17 +53,21 @@ def pantograph_statistics(collector: SeriesCollector, exchange_step: float, wind
     return result
 
 
-def run_in_process(scenario: Scenario, settings: RunSettings, directory: Path,
-                   progress: Progress | None = None) -> RunResult:
-    """Run ``scenario`` with ``settings``, record into ``directory`` (must not exist) and summarise."""
+Drive = Callable[[CatenaryNode, Transport, Progress | None], None]
+"""drive(node, transport, progress): start the node and deliver messages until it is finished."""
+
+
+def record_run(scenario: Scenario, settings: RunSettings, directory: Path, transport: Transport, drive: Drive,
+               progress: Progress | None = None) -> RunResult:
+    """The catenary side of a run on any transport: build it, let ``drive`` exchange every step, record
+    everything into ``directory`` (must not exist) and write summary.json, also when interrupted or failed
+    (then marked incomplete, with the reason; the failure is raised again after the bag is closed)."""
     directory = Path(directory)
     if directory.exists():
         raise FileExistsError(f'--out: {directory} exists; a run writes a new directory (remove it or choose '
                               'another)')
     started = time.perf_counter()
-    model = build_model(scenario)
-    side = CatenarySide(model, settings)
-    transport = InProcessTransport()
+    side = CatenarySide(build_model(scenario), settings)
     collector = SeriesCollector()
     custom = {SCENARIO_KEY: scenario.source_text, SETTINGS_KEY: json.dumps(dataclasses.asdict(settings))}
     stopped: str | None = None
@@ -73,26 +78,37 @@ def run_in_process(scenario: Scenario, settings: RunSettings, directory: Path,
             collector.add(topic, message)
 
         node = CatenaryNode(side, transport, record)
-        pantographs = [PantographNode(i, p, transport) for i, p in enumerate(make_pantographs(scenario, settings))]
         setup = time.perf_counter() - started
         try:
-            node.start()
-            while not node.finished:
-                if transport.spin_once(max_messages=400) == 0:
-                    raise LockstepStalled(f'lock-step stalled at step {node.step}: no message in flight')
-                if progress:
-                    progress(node.step, side.steps)
+            drive(node, transport, progress)
         except KeyboardInterrupt:
             stopped = 'interrupted (Ctrl-C or SIGTERM)'
         except Exception as error:
             stopped, failure = f'{type(error).__name__}: {error}', error
         wall = time.perf_counter() - started
         summary = _summary(scenario, settings, side, node, collector, wall, setup, bag.count, stopped)
-        summary['pantograph_dropped'] = [p.counts for p in pantographs]
     (directory / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
     if failure is not None:
         raise failure
     return RunResult(directory, summary)
+
+
+def run_in_process(scenario: Scenario, settings: RunSettings, directory: Path,
+                   progress: Progress | None = None) -> RunResult:
+    """Run ``scenario`` with its catenary and pantograph nodes in this process (in-process transport)."""
+    transport = InProcessTransport()
+
+    def drive(node: CatenaryNode, transport: Transport, progress: Progress | None) -> None:
+        for index, pantograph in enumerate(make_pantographs(scenario, settings)):
+            PantographNode(index, pantograph, transport)
+        node.start()
+        while not node.finished:
+            if transport.spin_once(max_messages=400) == 0:
+                raise LockstepStalled(f'lock-step stalled at step {node.step}: no message in flight')
+            if progress:
+                progress(node.step, node.side.steps)
+
+    return record_run(scenario, settings, directory, transport, drive, progress)
 
 
 def _summary(scenario: Scenario, settings: RunSettings, side: CatenarySide, node: CatenaryNode,

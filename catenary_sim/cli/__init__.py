@@ -6,19 +6,10 @@ import sys
 from collections.abc import Sequence
 
 from catenary_sim import __version__
-from catenary_sim.cli import analytic, figures, modal, run, statics, validate
-from catenary_sim.config import ConfigError
-from catenary_sim.formfinding import FormFindingError
-from catenary_sim.recording import RecordingError
-from catenary_sim.runner import LockstepStalled
-from catenary_sim.simulation import RunError
-from catenary_sim.steppers import StepError
+from catenary_sim.cli import analytic, figures, modal, nodes, run, statics, validate
+from catenary_sim.cli.errors import USER_ERRORS
 
-USER_ERRORS = (ConfigError, FormFindingError, RunError, StepError, LockstepStalled, RecordingError,
-               FileExistsError)
-"""Errors that are the input's, reported in one line (exit status 2) rather than as a traceback."""
-
-SUBCOMMANDS = (run, validate, figures, statics, modal, analytic)
+SUBCOMMANDS = (run, nodes, validate, figures, statics, modal, analytic)
 
 
 def build_parser() -> argparse.ArgumentParser:

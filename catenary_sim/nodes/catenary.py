@@ -68,6 +68,10 @@ class CatenaryNode:
         self._started = time.perf_counter()
         self._publish_step()
 
+    def missing(self) -> list[int]:
+        """The pantographs whose answer to the current step has not arrived."""
+        return [i for i, force in enumerate(self._forces) if force is None]
+
     def on_contact_force(self, index: int, message: Any) -> None:
         """A pantograph's answer: applied only if it answers the current step, once."""
         if self.finished or message.step < self.step:

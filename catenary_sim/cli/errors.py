@@ -1,0 +1,10 @@
+"""The errors that are the input's, which the command line reports in a line (exit status 2)."""
+from catenary_sim.config import ConfigError
+from catenary_sim.formfinding import FormFindingError
+from catenary_sim.recording import RecordingError
+from catenary_sim.runner import LockstepStalled
+from catenary_sim.simulation import RunError
+from catenary_sim.steppers import StepError
+
+USER_ERRORS = (ConfigError, FormFindingError, RunError, StepError, LockstepStalled, RecordingError,
+               FileExistsError)

@@ -1,0 +1,170 @@
+"""``catenary_node`` and ``pantograph_node`` as processes over Cyclone DDS, and ``catenary-sim launch``.
+
+Without ROS the node scripts take their parameters as flags (the same names as the ROS parameters):
+scenario, speed (km/h), pantographs, spacing, stepper, contact, exchange step, timeouts, DDS domain.
+``catenary-sim launch`` starts one catenary node and N pantograph nodes, waits for them and prints the
+summary; Ctrl-C stops them all, the catenary node closing its bag.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from catenary_sim.cli.errors import USER_ERRORS
+from catenary_sim.cli.run import ProgressLine, add_run_options, default_directory, format_summary, \
+    interrupt_on_sigterm, settings_from_args
+from catenary_sim.config import DEFAULT_SCENARIO, load_scenario
+from catenary_sim.nodes.remote import PeerSilent, serve_catenary, serve_pantograph
+from catenary_sim.transport.dds import DdsTransport
+
+DEFAULT_TIMEOUT = 5.0
+"""s a peer may stay silent during a run."""
+DEFAULT_STARTUP_TIMEOUT = 30.0
+"""s to wait for every expected peer before the first step."""
+
+
+def _common(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('--scenario', default=DEFAULT_SCENARIO, help='scenario file or shipped name')
+    parser.add_argument('--speed', type=float, metavar='KMH', help="train speed in km/h (default: the scenario's)")
+    parser.add_argument('--pantographs', type=int, metavar='N', help="number of pantographs (default: the "
+                                                                     "scenario's)")
+    parser.add_argument('--spacing', type=float, metavar='M', help='distance between pantographs, m')
+    add_run_options(parser)
+    parser.add_argument('--domain', type=int, default=int(os.environ.get('ROS_DOMAIN_ID', '0')),
+                        help='DDS domain id (default: ROS_DOMAIN_ID or 0)')
+    parser.add_argument('--timeout', type=float, default=DEFAULT_TIMEOUT, metavar='S',
+                        help=f'a peer silent this long is a fault (default {DEFAULT_TIMEOUT:g} s)')
+    parser.add_argument('--startup-timeout', type=float, default=DEFAULT_STARTUP_TIMEOUT, metavar='S',
+                        help=f'wait this long for the peers to appear (default {DEFAULT_STARTUP_TIMEOUT:g} s)')
+
+
+def _catenary_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog='catenary_node', description='The catenary node over Cyclone DDS.')
+    _common(parser)
+    parser.add_argument('--out', type=Path, metavar='DIR', help='bag directory to create')
+    return parser
+
+
+def _pantograph_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog='pantograph_node', description='One pantograph node over Cyclone DDS.')
+    _common(parser)
+    parser.add_argument('--index', type=int, default=0, help='which pantograph (0 leads); namespace '
+                                                               '/pantograph_<index>')
+    return parser
+
+
+def _guarded(run: Callable[[], int]) -> int:
+    """Run a node's body: bad input and faults in one line (exit 2), interruption exit 130."""
+    interrupt_on_sigterm()
+    try:
+        return run()
+    except (*USER_ERRORS, PeerSilent, TimeoutError, ValueError) as error:
+        print(f'{Path(sys.argv[0]).name}: {error}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f'{Path(sys.argv[0]).name}: interrupted', file=sys.stderr)
+        return 130
+
+
+def catenary_node_main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``catenary_node``."""
+    args = _catenary_parser().parse_args(argv)
+
+    def run() -> int:
+        scenario = load_scenario(args.scenario)
+        settings = settings_from_args(scenario, args)
+        directory = args.out or default_directory(scenario.name, settings)
+        transport = DdsTransport(args.domain)
+        progress = ProgressLine(f'catenary_node {scenario.name}')
+        try:
+            result = serve_catenary(scenario, settings, directory, transport, args.timeout, args.startup_timeout,
+                                    progress)
+        finally:
+            progress.done()
+            transport.close()
+        print(format_summary(result.summary))
+        print(f'wrote {result.directory} (rosbag2 + summary.json)')
+        return 0 if result.summary['complete'] else 130
+
+    return _guarded(run)
+
+
+def pantograph_node_main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``pantograph_node``."""
+    args = _pantograph_parser().parse_args(argv)
+
+    def run() -> int:
+        scenario = load_scenario(args.scenario)
+        transport = DdsTransport(args.domain)
+        try:
+            node = serve_pantograph(scenario, settings_from_args(scenario, args), args.index, transport,
+                                    args.timeout, args.startup_timeout)
+        finally:
+            transport.close()
+        print(f'pantograph_{args.index}: answered {node.expected_step} steps; dropped {node.counts}')
+        return 0
+
+    return _guarded(run)
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        'launch', help='start catenary_node and N pantograph_node processes over DDS (loopback)',
+        description='Start one catenary_node and N pantograph_node processes lock-stepped over Cyclone DDS '
+                    '(bound to loopback by default), wait for them and print the summary. Ctrl-C stops all of '
+                    'them; the catenary node closes its bag.')
+    parser.add_argument('config', nargs='?', default=DEFAULT_SCENARIO, help='scenario file or shipped name')
+    parser.add_argument('--speed', type=float, metavar='KMH')
+    parser.add_argument('--pantographs', type=int, metavar='N')
+    parser.add_argument('--spacing', type=float, metavar='M')
+    add_run_options(parser)
+    parser.add_argument('--domain', type=int, default=int(os.environ.get('ROS_DOMAIN_ID', '0')))
+    parser.add_argument('--timeout', type=float, default=DEFAULT_TIMEOUT, metavar='S')
+    parser.add_argument('--out', type=Path, metavar='DIR')
+    parser.set_defaults(run=launch)
+
+
+def node_arguments(args: argparse.Namespace) -> list[str]:
+    """The flags every node of a launch gets."""
+    flags = ['--scenario', args.config, '--stepper', args.stepper, '--contact', args.contact,
+             '--exchange-step', repr(args.exchange_step), '--modal-fmax', repr(args.modal_fmax),
+             '--domain', str(args.domain), '--timeout', repr(args.timeout)]
+    for name in ('speed', 'pantographs', 'spacing', 'time_step'):
+        value = getattr(args, name)
+        if value is not None:
+            flags += [f'--{name.replace("_", "-")}', repr(value)]
+    return flags
+
+
+def launch(args: argparse.Namespace) -> int:
+    scenario = load_scenario(args.config)
+    settings = settings_from_args(scenario, args)
+    directory = args.out or default_directory(scenario.name, settings)
+    common = node_arguments(args)
+    python = [sys.executable, '-m', 'catenary_sim.cli.nodes']
+    processes = [subprocess.Popen(python + ['pantograph', *common, '--index', str(i)])
+                 for i in range(settings.pantographs)]
+    processes.insert(0, subprocess.Popen(python + ['catenary', *common, '--out', str(directory)]))
+    try:
+        codes = [p.wait() for p in processes]
+    except KeyboardInterrupt:
+        for p in processes:
+            p.send_signal(signal.SIGTERM)
+        codes = [p.wait() for p in processes]
+    summary_file = Path(directory) / 'summary.json'
+    if summary_file.is_file():
+        summary = json.loads(summary_file.read_text())
+        print(f"launch: catenary_node exit {codes[0]}, pantograph_node exits {codes[1:]}; "
+              f"{'complete' if summary['complete'] else 'INCOMPLETE: ' + str(summary['reason'])}")
+    return max(codes)
+
+
+if __name__ == '__main__':
+    role, rest = sys.argv[1], sys.argv[2:]
+    sys.exit({'catenary': catenary_node_main, 'pantograph': pantograph_node_main}[role](rest))

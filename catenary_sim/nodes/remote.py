@@ -1,0 +1,70 @@
+"""Nodes as separate processes: the catenary or one pantograph, on a transport between processes (DDS).
+
+The lock-step protocol is the same as in one process (catenary_sim.nodes); what is added here is what a
+network needs: start only when every expected peer is matched, and a watchdog on the peers: a peer silent for
+longer than ``timeout`` is a fault, reported with the peer and the step, after which the catenary side closes
+its recording (an incomplete summary says why).
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from catenary_sim.config import Scenario
+from catenary_sim.nodes.catenary import CatenaryNode, contact_force_topic, uplift_topic
+from catenary_sim.nodes.pantograph import PantographNode
+from catenary_sim.runner import Progress, RunResult, record_run
+from catenary_sim.simulation import RunSettings, exchange_steps, make_pantographs, run_span
+from catenary_sim.transport.dds import DdsTransport
+
+
+class PeerSilent(RuntimeError):
+    """A peer did not answer within the timeout."""
+
+
+def serve_catenary(scenario: Scenario, settings: RunSettings, directory: Path, transport: DdsTransport,
+                   timeout: float, startup_timeout: float, progress: Progress | None = None) -> RunResult:
+    """The catenary node of a run whose pantographs run in other processes."""
+    count = settings.pantographs
+
+    def drive(node: CatenaryNode, _: object, progress: Progress | None) -> None:
+        def matched() -> bool:
+            return all(transport.matched(uplift_topic(i)) for i in range(count)) and \
+                all(transport.readers_matched())
+
+        transport.wait_for(matched, startup_timeout, f'not every one of the {count} pantograph(s) appeared '
+                           f'(expected /pantograph_0 … /pantograph_{count - 1})')
+        node.start()
+        heard = time.monotonic()
+        while not node.finished:
+            if transport.spin_once(timeout=0.05) > 0:
+                heard = time.monotonic()
+                if progress:
+                    progress(node.step, node.side.steps)
+            elif time.monotonic() - heard > timeout:
+                silent = ', '.join(f'pantograph_{i}' for i in node.missing())
+                raise PeerSilent(f'{silent} silent for {timeout:g} s at step {node.step} '
+                                 f'(t = {node.time_ns * 1e-9:.3f} s); the run is stopped')
+
+    return record_run(scenario, settings, directory, transport, drive, progress)
+
+
+def serve_pantograph(scenario: Scenario, settings: RunSettings, index: int, transport: DdsTransport,
+                     timeout: float, startup_timeout: float) -> PantographNode:
+    """Pantograph ``index`` of a run whose catenary runs in another process; returns once it has answered
+    every step of the run."""
+    if not 0 <= index < settings.pantographs:
+        raise ValueError(f'index: got {index}; expected 0 to {settings.pantographs - 1} for '
+                         f'{settings.pantographs} pantograph(s)')
+    node = PantographNode(index, make_pantographs(scenario, settings)[index], transport)
+    steps = exchange_steps(*run_span(scenario, settings), settings)
+    transport.wait_for(lambda: transport.matched(contact_force_topic(index)) > 0 and all(transport.readers_matched()),
+                       startup_timeout, f'the catenary node did not appear for /pantograph_{index}')
+    heard = time.monotonic()
+    while node.expected_step < steps:
+        if transport.spin_once(timeout=0.05) > 0:
+            heard = time.monotonic()
+        elif time.monotonic() - heard > timeout:
+            raise PeerSilent(f'the catenary node is silent for {timeout:g} s; pantograph_{index} waited for step '
+                             f'{node.expected_step}')
+    return node

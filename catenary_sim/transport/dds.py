@@ -1,0 +1,196 @@
+"""Cyclone DDS transport (PyPI ``cyclonedds``) speaking the ROS 2 wire conventions, without ROS installed.
+
+- Topic ``/a/b`` is the DDS topic ``rt/a/b``; type ``pkg/msg/Name`` is the DDS type ``pkg::msg::dds_::Name_``,
+  a plain final struct built from the same rosbags type definitions as everything else, so its data is
+  plain CDR (XCDR1), byte for byte what rosbags (and a ROS 2 node) serialises.
+- Every endpoint carries USER_DATA ``typehash=RIHS01_<hash>;`` (the hash rosbags computes), as rmw_cyclonedds
+  does, so ROS 2 processes match it without warnings.
+- QoS as rclpy's default: reliable, volatile, keep last ``DEPTH``.
+- Loopback only by default: the participant uses the shipped Cyclone configuration bound to ``lo`` with
+  multicast off (catenary_sim/dds/localhost.xml), unless the user's CYCLONEDDS_URI says otherwise.
+"""
+from __future__ import annotations
+
+import importlib.resources
+import os
+import time
+from dataclasses import fields
+from typing import Any
+
+import numpy as np
+from cyclonedds.core import Policy, Qos, ReadCondition, SampleState, ViewState, InstanceState, WaitSet
+from cyclonedds.domain import Domain, DomainParticipant
+from cyclonedds.idl import IdlStruct, make_idl_struct
+from cyclonedds.idl import types as idl
+from cyclonedds.pub import DataWriter
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+from cyclonedds.util import duration
+from rosbags.typesys.store import Nodetype
+
+from catenary_sim import messages as m
+from catenary_sim.transport import Callback, Publish
+
+_DOMAINS: dict[int, Domain] = {}
+"""The configured domains of this process (Cyclone allows one configuration per domain id and process)."""
+
+DEPTH = 10
+"""Keep-last depth of every endpoint (rclpy's default; the lock-step needs ≥ 2)."""
+
+_BASE = {'bool': bool, 'int8': idl.int8, 'uint8': idl.uint8, 'int16': idl.int16, 'uint16': idl.uint16,
+         'int32': idl.int32, 'uint32': idl.uint32, 'int64': idl.int64, 'uint64': idl.uint64,
+         'float32': idl.float32, 'float64': idl.float64, 'string': str, 'octet': idl.byte, 'char': idl.char,
+         'byte': idl.byte}
+
+
+def dds_topic(topic: str) -> str:
+    """The DDS topic name of a ROS 2 topic: '/clock' → 'rt/clock'."""
+    return 'rt' + (topic if topic.startswith('/') else '/' + topic)
+
+
+def dds_type_name(msgtype: str) -> str:
+    """The DDS type name of a ROS 2 message type: 'std_msgs/msg/Header' → 'std_msgs::msg::dds_::Header_'."""
+    package, kind, name = msgtype.split('/')
+    return f'{package}::{kind}::dds_::{name}_'
+
+
+def localhost_config() -> str:
+    """The shipped Cyclone DDS configuration: loopback only, no multicast."""
+    return (importlib.resources.files('catenary_sim') / 'dds' / 'localhost.xml').read_text(encoding='utf-8')
+
+
+class DdsTypes:
+    """IdlStruct classes, built once per ROS type from the rosbags type definitions, and conversions."""
+
+    def __init__(self) -> None:
+        self._classes: dict[str, type[IdlStruct]] = {}
+
+    def idl_class(self, msgtype: str) -> type[IdlStruct]:
+        if msgtype not in self._classes:
+            _, definition = m.typestore().fielddefs[msgtype]
+            members = {name: self._annotation(node) for name, node in definition}
+            self._classes[msgtype] = make_idl_struct(dds_type_name(msgtype).replace('::', '_'),
+                                                     dds_type_name(msgtype), members)
+        return self._classes[msgtype]
+
+    def _annotation(self, node: tuple) -> Any:
+        kind, detail = node
+        if kind == Nodetype.BASE:
+            return _BASE[detail[0]]
+        if kind == Nodetype.NAME:
+            return self.idl_class(detail)
+        inner, size = detail
+        element = self._annotation(inner)
+        if kind == Nodetype.ARRAY:
+            return idl.array[element, size]
+        return idl.sequence[element, size] if size else idl.sequence[element]
+
+    def to_dds(self, message: Any, msgtype: str) -> IdlStruct:
+        """A rosbags message as the DDS sample of its type."""
+        cls = self.idl_class(msgtype)
+        _, definition = m.typestore().fielddefs[msgtype]
+        values = {}
+        for name, (kind, detail) in definition:
+            value = getattr(message, name)
+            if kind == Nodetype.NAME:
+                value = self.to_dds(value, detail)
+            elif kind in (Nodetype.ARRAY, Nodetype.SEQUENCE):
+                inner_kind, inner = detail[0]
+                value = [self.to_dds(v, inner) for v in value] if inner_kind == Nodetype.NAME else \
+                    np.asarray(value).tolist()
+            values[name] = value
+        return cls(**values)
+
+    def from_dds(self, sample: IdlStruct, msgtype: str) -> Any:
+        """A DDS sample as the rosbags message of its type (arrays of numbers as numpy arrays)."""
+        _, definition = m.typestore().fielddefs[msgtype]
+        values = {}
+        for name, (kind, detail) in definition:
+            value = getattr(sample, name)
+            if kind == Nodetype.NAME:
+                value = self.from_dds(value, detail)
+            elif kind in (Nodetype.ARRAY, Nodetype.SEQUENCE):
+                inner_kind, inner = detail[0]
+                value = [self.from_dds(v, inner) for v in value] if inner_kind == Nodetype.NAME else \
+                    np.asarray(value, dtype=_numpy_type(inner[0]))
+            values[name] = value
+        return m.message_class(msgtype)(**values)
+
+
+def _numpy_type(base: str) -> str:
+    return {'bool': 'bool', 'float32': 'float32', 'float64': 'float64'}.get(base, base if base != 'byte' else 'uint8')
+
+
+class DdsTransport:
+    """One DDS participant for a node; publishers and subscriptions by ROS topic name and message type."""
+
+    def __init__(self, domain_id: int = 0, config: str | None = None):
+        """``config``: Cyclone XML text; by default the shipped loopback one unless CYCLONEDDS_URI is set."""
+        if config is None and not os.environ.get('CYCLONEDDS_URI'):
+            config = localhost_config()
+        if config is not None and domain_id not in _DOMAINS:
+            _DOMAINS[domain_id] = Domain(domain_id, config)   # once per process and domain id
+        self.participant = DomainParticipant(domain_id)
+        self.types = DdsTypes()
+        self._topics: dict[str, Topic] = {}
+        self._writers: dict[str, DataWriter] = {}
+        self._readers: list[tuple[DataReader, str, Callback]] = []
+        self._waitset = WaitSet(self.participant)
+
+    @staticmethod
+    def types_only() -> DdsTypes:
+        """The type conversions alone, without a participant (no network traffic)."""
+        return DdsTypes()
+
+    def _qos(self, msgtype: str) -> Qos:
+        typehash = m.typestore().hash_rihs01(msgtype)
+        return Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.Durability.Volatile,
+                   Policy.History.KeepLast(DEPTH), Policy.Userdata(f'typehash={typehash};'.encode()))
+
+    def _topic(self, topic: str, msgtype: str) -> Topic:
+        if topic not in self._topics:
+            self._topics[topic] = Topic(self.participant, dds_topic(topic), self.types.idl_class(msgtype),
+                                        qos=self._qos(msgtype))
+        return self._topics[topic]
+
+    def publisher(self, topic: str, msgtype: str) -> Publish:
+        writer = DataWriter(self.participant, self._topic(topic, msgtype), qos=self._qos(msgtype))
+        self._writers[topic] = writer
+        return lambda message: writer.write(self.types.to_dds(message, msgtype))
+
+    def subscribe(self, topic: str, msgtype: str, callback: Callback) -> None:
+        reader = DataReader(self.participant, self._topic(topic, msgtype), qos=self._qos(msgtype))
+        self._waitset.attach(ReadCondition(reader, SampleState.Any | ViewState.Any | InstanceState.Any))
+        self._readers.append((reader, msgtype, callback))
+
+    def matched(self, topic: str) -> int:
+        """How many remote readers the writer of ``topic`` is matched with."""
+        return self._writers[topic].get_publication_matched_status().current_count
+
+    def readers_matched(self) -> list[int]:
+        """For each subscription, how many remote writers it is matched with."""
+        return [reader.get_subscription_matched_status().current_count for reader, _, _ in self._readers]
+
+    def spin_once(self, timeout: float = 0.1, max_messages: int = 1000) -> int:
+        """Wait up to ``timeout`` s for data, then deliver what has arrived (up to ``max_messages``)."""
+        delivered = 0
+        self._waitset.wait(duration(seconds=timeout))
+        for reader, msgtype, callback in self._readers:
+            for sample in reader.take(N=max(1, max_messages - delivered)):
+                callback(self.types.from_dds(sample, msgtype))
+                delivered += 1
+        return delivered
+
+    def wait_for(self, condition: Any, timeout: float, what: str) -> None:
+        """Poll ``condition()`` until true; TimeoutError naming ``what`` after ``timeout`` s."""
+        deadline = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > deadline:
+                raise TimeoutError(f'{what} within {timeout:g} s')
+            time.sleep(0.01)
+
+    def close(self) -> None:
+        self._readers.clear()
+        self._writers.clear()
+        self._topics.clear()
+        self.participant = None  # type: ignore[assignment]

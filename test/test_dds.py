@@ -1,0 +1,115 @@
+"""The DDS transport (Cyclone DDS from PyPI, loopback only) and the nodes as separate processes."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from catenary_sim import messages as m
+from catenary_sim.recording import read_bag
+from catenary_sim.runner import run_in_process
+from catenary_sim.simulation import RunSettings
+from catenary_sim.transport.dds import DdsTransport, dds_topic, dds_type_name
+
+NODES = [sys.executable, '-m', 'catenary_sim.cli.nodes']
+
+
+def _example(msgtype: str):
+    header = m.header(1_234_567_890, 'catenary')
+    values = {
+        m.UPLIFT: dict(header=header, step=7, position=512.25, height=-0.0123, velocity=0.5),
+        m.CONTACT_FORCE: dict(header=header, step=7, force=169.3, in_contact=True, head_height=0.01,
+                              head_velocity=-0.25),
+        m.CATENARY_STATE: dict(header=header, step=7, position=np.array([0.0, 55.0, 110.0]),
+                               uplift=np.array([0.0, 0.021, -0.003])),
+        m.LOCKSTEP_STATUS: dict(header=header, step=7, pantographs=2, stale=1, early=2, duplicate=3,
+                                wall_time=1.5, real_time_factor=0.9),
+        m.CLOCK: dict(clock=m.stamp(1_234_567_890)),
+    }[msgtype]
+    return m.message_class(msgtype)(**values)
+
+
+@pytest.mark.parametrize('msgtype', [m.UPLIFT, m.CONTACT_FORCE, m.CATENARY_STATE, m.LOCKSTEP_STATUS, m.CLOCK])
+def test_dds_bytes_equal_the_ros_cdr_serialisation(msgtype):
+    # What the DDS writer sends (XCDR1 header included) is byte for byte rosbags' CDR of the same message,
+    # so a ROS 2 subscriber decodes it; and it decodes back to the same message.
+    types = DdsTransport.types_only()
+    message = _example(msgtype)
+    sample = types.to_dds(message, msgtype)
+    assert sample.serialize() == m.typestore().serialize_cdr(message, msgtype)
+    assert m.typestore().serialize_cdr(types.from_dds(sample, msgtype), msgtype) == \
+        m.typestore().serialize_cdr(message, msgtype)
+
+
+def test_ros_naming_conventions():
+    assert dds_topic('/pantograph_0/uplift') == 'rt/pantograph_0/uplift'
+    assert dds_type_name(m.UPLIFT) == 'catenary_msgs::msg::dds_::Uplift_'
+
+
+def test_messages_cross_between_participants_on_loopback():
+    sender, receiver = DdsTransport(domain_id=61), DdsTransport(domain_id=61)
+    received = []
+    receiver.subscribe('/pantograph_0/uplift', m.UPLIFT, received.append)
+    publish = sender.publisher('/pantograph_0/uplift', m.UPLIFT)
+    sender.wait_for(lambda: sender.matched('/pantograph_0/uplift') > 0, 10, 'no reader matched')
+    for step in range(5):
+        publish(_example(m.UPLIFT).__class__(**{**_example(m.UPLIFT).__dict__, 'step': step}))
+    deadline = time.monotonic() + 10
+    while len(received) < 5 and time.monotonic() < deadline:
+        receiver.spin_once(0.05)
+    assert [r.step for r in received] == list(range(5))
+    assert received[0].position == 512.25
+
+
+def _launch(tmp_path, domain: int, arguments: list[str], out: str):
+    common = ['--scenario', 'seed_tgv', '--domain', str(domain), *arguments]
+    pantographs = int(arguments[arguments.index('--pantographs') + 1]) if '--pantographs' in arguments else 1
+    environment = {**os.environ, 'PYTHONUNBUFFERED': '1'}
+    peers = [subprocess.Popen(NODES + ['pantograph', *common, '--index', str(i)], env=environment,
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for i in range(pantographs)]
+    catenary = subprocess.Popen(NODES + ['catenary', *common, '--out', str(tmp_path / out)], env=environment,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return catenary, peers
+
+
+@pytest.mark.parametrize('pantographs', [1, 2])
+def test_processes_over_dds_equal_the_in_process_run_bit_for_bit(scenarios, tmp_path, pantographs):
+    # 2 processes (catenary + 1 pantograph) and 3 (two pantographs): the same contact forces, exactly.
+    arguments = ['--pantographs', str(pantographs), '--spacing', '40']
+    catenary, peers = _launch(tmp_path, 62 + pantographs, arguments, 'dds')
+    assert catenary.wait(timeout=120) == 0, catenary.communicate()[1]
+    assert all(p.wait(timeout=30) == 0 for p in peers)
+    scenario = scenarios['seed_tgv']
+    settings = RunSettings.from_scenario(scenario, pantographs=pantographs, spacing=40.0)
+    reference = run_in_process(scenario, settings, tmp_path / 'inprocess')
+    over_dds, _ = read_bag(tmp_path / 'dds')
+    in_process, _ = read_bag(reference.directory)
+    for i in range(pantographs):
+        assert np.array_equal(over_dds.series(i, 1e-3).force, in_process.series(i, 1e-3).force)
+    summary = json.loads((tmp_path / 'dds' / 'summary.json').read_text())
+    assert summary['pantographs'] == reference.summary['pantographs']
+
+
+def test_a_killed_pantograph_stops_the_catenary_with_a_named_fault(tmp_path):
+    catenary, peers = _launch(tmp_path, 66, ['--timeout', '2'], 'killed')
+    deadline = time.monotonic() + 60
+    while not (tmp_path / 'killed').exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.5)
+    peers[0].send_signal(signal.SIGKILL)
+    killed_at = time.monotonic()
+    _, error = catenary.communicate(timeout=60)
+    assert time.monotonic() - killed_at < 2 + 3  # within its 2 s timeout, plus shutdown
+    assert catenary.returncode == 2 and 'pantograph_0 silent for 2 s at step' in error
+    summary = json.loads((tmp_path / 'killed' / 'summary.json').read_text())
+    assert summary['complete'] is False
+    assert 'pantograph_0 silent for 2 s at step' in summary['reason']
+    collector, _ = read_bag(tmp_path / 'killed')  # readable, and complete up to the step it stopped at
+    assert len(collector.series(0, 1e-3).force) == summary['stopped_at_step']
