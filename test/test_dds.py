@@ -113,3 +113,30 @@ def test_a_killed_pantograph_stops_the_catenary_with_a_named_fault(tmp_path):
     assert 'pantograph_0 silent for 2 s at step' in summary['reason']
     collector, _ = read_bag(tmp_path / 'killed')  # readable, and complete up to the step it stopped at
     assert len(collector.series(0, 1e-3).force) == summary['stopped_at_step']
+
+
+def test_nodes_announce_themselves_for_ros_tools():
+    # A ROS 2 graph learns of nodes from ros_discovery_info (transient local): a late reader still gets it.
+    from cyclonedds.core import Policy, Qos
+    from cyclonedds.sub import DataReader
+    from cyclonedds.topic import Topic
+    from cyclonedds.util import duration
+    from catenary_sim.transport.dds import DISCOVERY
+    node = DdsTransport(domain_id=67)
+    node.publisher('/pantograph_0/contact_force', m.CONTACT_FORCE)
+    node.subscribe('/pantograph_0/uplift', m.UPLIFT, lambda message: None)
+    node.announce('pantograph_node', '/pantograph_0')
+    listener = DdsTransport(domain_id=67)
+    qos = Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.Durability.TransientLocal,
+              Policy.History.KeepLast(1))
+    reader = DataReader(listener.participant, Topic(listener.participant, 'ros_discovery_info',
+                                                    listener.types.idl_class(DISCOVERY), qos=qos), qos=qos)
+    deadline, samples = time.monotonic() + 10, []
+    while not samples and time.monotonic() < deadline:
+        samples = reader.take()
+        time.sleep(0.05)
+    info = listener.types.from_dds(samples[0], DISCOVERY)
+    entities = info.node_entities_info_seq[0]
+    assert (entities.node_namespace, entities.node_name) == ('/pantograph_0', 'pantograph_node')
+    assert len(entities.reader_gid_seq) == 1 and len(entities.writer_gid_seq) == 1
+    assert bytes(info.gid.data) == node.participant.guid.bytes

@@ -28,6 +28,8 @@ def serve_catenary(scenario: Scenario, settings: RunSettings, directory: Path, t
     count = settings.pantographs
 
     def drive(node: CatenaryNode, _: object, progress: Progress | None) -> None:
+        transport.announce('catenary_node')
+
         def matched() -> bool:
             return all(transport.matched(uplift_topic(i)) for i in range(count)) and \
                 all(transport.readers_matched())
@@ -58,6 +60,7 @@ def serve_pantograph(scenario: Scenario, settings: RunSettings, index: int, tran
                          f'{settings.pantographs} pantograph(s)')
     node = PantographNode(index, make_pantographs(scenario, settings)[index], transport)
     steps = exchange_steps(*run_span(scenario, settings), settings)
+    transport.announce('pantograph_node', f'/pantograph_{index}')
     transport.wait_for(lambda: transport.matched(contact_force_topic(index)) > 0 and all(transport.readers_matched()),
                        startup_timeout, f'the catenary node did not appear for /pantograph_{index}')
     heard = time.monotonic()

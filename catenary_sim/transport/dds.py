@@ -6,6 +6,8 @@
 - Every endpoint carries USER_DATA ``typehash=RIHS01_<hash>;`` (the hash rosbags computes), as rmw_cyclonedds
   does, so ROS 2 processes match it without warnings.
 - QoS as rclpy's default: reliable, volatile, keep last ``DEPTH``.
+- Each node announces itself on ``ros_discovery_info`` (reliable, transient local), so ``ros2 node list``
+  shows it.
 - Loopback only by default: the participant uses the shipped Cyclone configuration bound to ``lo`` with
   multicast off (catenary_sim/dds/localhost.xml), unless the user's CYCLONEDDS_URI says otherwise.
 """
@@ -34,13 +36,16 @@ from catenary_sim.transport import Callback, Publish
 _DOMAINS: dict[int, Domain] = {}
 """The configured domains of this process (Cyclone allows one configuration per domain id and process)."""
 
+DISCOVERY = 'rmw_dds_common/msg/ParticipantEntitiesInfo'
+"""The type of ROS 2's ``ros_discovery_info`` topic."""
 DEPTH = 10
 """Keep-last depth of every endpoint (rclpy's default; the lock-step needs ≥ 2)."""
 
 _BASE = {'bool': bool, 'int8': idl.int8, 'uint8': idl.uint8, 'int16': idl.int16, 'uint16': idl.uint16,
          'int32': idl.int32, 'uint32': idl.uint32, 'int64': idl.int64, 'uint64': idl.uint64,
-         'float32': idl.float32, 'float64': idl.float64, 'string': str, 'octet': idl.byte, 'char': idl.char,
-         'byte': idl.byte}
+         'float32': idl.float32, 'float64': idl.float64, 'string': str, 'octet': idl.uint8, 'char': idl.uint8,
+         'byte': idl.uint8}
+"""ROS 2 base types as IDL; char and byte are one unsigned byte in ROS 2."""
 
 
 def dds_topic(topic: str) -> str:
@@ -111,14 +116,19 @@ class DdsTypes:
                 value = self.from_dds(value, detail)
             elif kind in (Nodetype.ARRAY, Nodetype.SEQUENCE):
                 inner_kind, inner = detail[0]
-                value = [self.from_dds(v, inner) for v in value] if inner_kind == Nodetype.NAME else \
-                    np.asarray(value, dtype=_numpy_type(inner[0]))
+                if inner_kind == Nodetype.NAME:
+                    value = [self.from_dds(v, inner) for v in value]
+                elif isinstance(value, (bytes, bytearray)):          # arrays of bytes arrive as bytes
+                    value = np.frombuffer(value, dtype=np.uint8).copy()
+                else:
+                    value = np.asarray(value, dtype=_numpy_type(inner[0]))
             values[name] = value
         return m.message_class(msgtype)(**values)
 
 
 def _numpy_type(base: str) -> str:
-    return {'bool': 'bool', 'float32': 'float32', 'float64': 'float64'}.get(base, base if base != 'byte' else 'uint8')
+    """numpy dtype of a ROS 2 base type in an array (char, byte and octet are unsigned bytes)."""
+    return {'char': 'uint8', 'byte': 'uint8', 'octet': 'uint8'}.get(base, base)
 
 
 class DdsTransport:
@@ -188,6 +198,26 @@ class DdsTransport:
             if time.monotonic() > deadline:
                 raise TimeoutError(f'{what} within {timeout:g} s')
             time.sleep(0.01)
+
+    def announce(self, node_name: str, namespace: str = '/') -> None:
+        """Publish this participant's ``ros_discovery_info`` (rmw_dds_common ParticipantEntitiesInfo: the node
+        and the GIDs of its readers and writers), as rmw_cyclonedds does, so ROS 2 tools list the node."""
+        qos = Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.Durability.TransientLocal,
+                  Policy.History.KeepLast(1), Policy.Userdata(f'typehash={m.typestore().hash_rihs01(DISCOVERY)};'
+                                                               .encode()))
+        topic = Topic(self.participant, 'ros_discovery_info', self.types.idl_class(DISCOVERY), qos=qos)
+        self._discovery = DataWriter(self.participant, topic, qos=qos)
+        gid_class = m.message_class('rmw_dds_common/msg/Gid')
+
+        def gid(entity: Any) -> Any:
+            return gid_class(data=np.frombuffer(entity.guid.bytes, dtype=np.uint8).copy())
+
+        node = m.message_class('rmw_dds_common/msg/NodeEntitiesInfo')(
+            node_namespace=namespace, node_name=node_name,
+            reader_gid_seq=[gid(reader) for reader, _, _ in self._readers],
+            writer_gid_seq=[gid(writer) for writer in self._writers.values()])
+        info = m.message_class(DISCOVERY)(gid=gid(self.participant), node_entities_info_seq=[node])
+        self._discovery.write(self.types.to_dds(info, DISCOVERY))
 
     def close(self) -> None:
         self._readers.clear()
