@@ -22,8 +22,9 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from catenary_sim import messages as m
 from catenary_sim.statistics import ForceSeries
 
-BATCH = 500
-"""Messages handed to the writer thread at a time."""
+BATCH = 100
+"""Messages handed to the writer thread at a time: waking it per message costs the loop more than writing,
+and larger batches hold the interpreter longer at a time (deadline misses in real-time runs)."""
 SCENARIO_KEY = 'catenary_sim.scenario'
 SETTINGS_KEY = 'catenary_sim.settings'
 _PANTOGRAPH_TOPIC = re.compile(r'^/pantograph_(\d+)/(uplift|contact_force)$')

@@ -58,7 +58,7 @@ Drive = Callable[[CatenaryNode, Transport, Progress | None], None]
 
 
 def record_run(scenario: Scenario, settings: RunSettings, directory: Path, transport: Transport, drive: Drive,
-               progress: Progress | None = None) -> RunResult:
+               progress: Progress | None = None, real_time: bool = False) -> RunResult:
     """The catenary side of a run on any transport: build it, let ``drive`` exchange every step, record
     everything into ``directory`` (must not exist) and write summary.json, also when interrupted or failed
     (then marked incomplete, with the reason; the failure is raised again after the bag is closed)."""
@@ -77,7 +77,7 @@ def record_run(scenario: Scenario, settings: RunSettings, directory: Path, trans
             bag.write(topic, msgtype, message, stamp_ns)
             collector.add(topic, message)
 
-        node = CatenaryNode(side, transport, record)
+        node = CatenaryNode(side, transport, record, real_time=real_time)
         setup = time.perf_counter() - started
         try:
             drive(node, transport, progress)
@@ -85,6 +85,9 @@ def record_run(scenario: Scenario, settings: RunSettings, directory: Path, trans
             stopped = 'interrupted (Ctrl-C or SIGTERM)'
         except Exception as error:
             stopped, failure = f'{type(error).__name__}: {error}', error
+        finally:
+            if node.timing is not None:
+                node.timing.stop()
         wall = time.perf_counter() - started
         summary = _summary(scenario, settings, side, node, collector, wall, setup, bag.count, stopped)
     (directory / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
@@ -94,7 +97,7 @@ def record_run(scenario: Scenario, settings: RunSettings, directory: Path, trans
 
 
 def run_in_process(scenario: Scenario, settings: RunSettings, directory: Path,
-                   progress: Progress | None = None) -> RunResult:
+                   progress: Progress | None = None, real_time: bool = False) -> RunResult:
     """Run ``scenario`` with its catenary and pantograph nodes in this process (in-process transport)."""
     transport = InProcessTransport()
 
@@ -108,7 +111,7 @@ def run_in_process(scenario: Scenario, settings: RunSettings, directory: Path,
             if progress:
                 progress(node.step, node.side.steps)
 
-    return record_run(scenario, settings, directory, transport, drive, progress)
+    return record_run(scenario, settings, directory, transport, drive, progress, real_time)
 
 
 def _summary(scenario: Scenario, settings: RunSettings, side: CatenarySide, node: CatenaryNode,
@@ -150,5 +153,6 @@ def _summary(scenario: Scenario, settings: RunSettings, side: CatenarySide, node
         'simulated_s': simulated,
         'real_time_factor': simulated / (wall - setup) if wall > setup else None,
         'modal': modal,
+        'real_time': None if node.timing is None else node.timing.summary(),
         'version': __version__,
     }

@@ -84,7 +84,7 @@ def catenary_node_main(argv: Sequence[str] | None = None) -> int:
         progress = ProgressLine(f'catenary_node {scenario.name}')
         try:
             result = serve_catenary(scenario, settings, directory, transport, args.timeout, args.startup_timeout,
-                                    progress)
+                                    progress, args.real_time)
         finally:
             progress.done()
             transport.close()
@@ -132,7 +132,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 def node_arguments(args: argparse.Namespace) -> list[str]:
     """The flags every node of a launch gets."""
-    flags = ['--scenario', args.config, '--stepper', args.stepper, '--contact', args.contact,
+    flags = ['--real-time'] if args.real_time else []
+    flags += ['--scenario', args.config, '--stepper', args.stepper, '--contact', args.contact,
              '--exchange-step', repr(args.exchange_step), '--modal-fmax', repr(args.modal_fmax),
              '--domain', str(args.domain), '--timeout', repr(args.timeout)]
     for name in ('speed', 'pantographs', 'spacing', 'time_step'):

@@ -28,6 +28,8 @@ def add_run_options(parser: argparse.ArgumentParser) -> None:
                         help=f'lock-step exchange step in s (default {DEFAULT_EXCHANGE_STEP:g})')
     parser.add_argument('--modal-fmax', type=float, default=DEFAULT_MODAL_FMAX, metavar='HZ',
                         help=f'with --stepper modal: keep every mode below this (default {DEFAULT_MODAL_FMAX:g} Hz)')
+    parser.add_argument('--real-time', action='store_true',
+                        help='pace the exchange steps to the wall clock; record deadline misses and latency')
     parser.add_argument('--time-step', type=float, metavar='S',
                         help='catenary time step in s, dividing the exchange step (default: the largest stable '
                              'one with a 10 %% margin)')
@@ -102,13 +104,13 @@ def interrupt_on_sigterm() -> None:
     signal.signal(signal.SIGTERM, handler)
 
 
-def execute(scenario: Any, settings: RunSettings, directory: Path | None) -> RunResult:
+def execute(scenario: Any, settings: RunSettings, directory: Path | None, real_time: bool = False) -> RunResult:
     """Run with progress on stderr (bad settings raise errors that ``catenary-sim`` reports in a line)."""
     directory = directory or default_directory(scenario.name, settings)
     progress = ProgressLine(f'{scenario.name} {settings.speed / KMH:.0f} km/h')
     interrupt_on_sigterm()
     try:
-        return run_in_process(scenario, settings, directory, progress)
+        return run_in_process(scenario, settings, directory, progress, real_time)
     finally:
         progress.done()
 
@@ -135,6 +137,11 @@ def format_summary(summary: dict[str, Any]) -> str:
         modal = summary['modal']
         lines.append(f"modal: {modal['modes']} modes below {modal['fmax_hz']:g} Hz; the linear catenary had droppers "
                      f"that should have slackened in {modal['steps_with_slack_droppers']} steps")
+    if summary.get('real_time'):
+        timing = summary['real_time']
+        lines.append(f"real time: {timing['deadline_misses']} deadline misses in {timing['steps']} steps; loop "
+                     f"latency p50 {timing['latency_p50_ms']:.3f} ms, p99 {timing['latency_p99_ms']:.3f} ms, max "
+                     f"{timing['latency_max_ms']:.3f} ms")
     state = 'complete' if summary['complete'] else f"INCOMPLETE ({summary['reason']}) at step " \
                                                    f"{summary['stopped_at_step']}"
     lines.append(f"{state}: {summary['exchange_steps']} exchange steps, wall {summary['wall_s']:.2f} s "
@@ -144,7 +151,7 @@ def format_summary(summary: dict[str, Any]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.config)
-    result = execute(scenario, settings_from_args(scenario, args), args.out)
+    result = execute(scenario, settings_from_args(scenario, args), args.out, args.real_time)
     print(format_summary(result.summary))
     print(f'wrote {result.directory} (rosbag2 + summary.json)')
     return 0 if result.summary['complete'] else 130

@@ -23,7 +23,8 @@ class PeerSilent(RuntimeError):
 
 
 def serve_catenary(scenario: Scenario, settings: RunSettings, directory: Path, transport: DdsTransport,
-                   timeout: float, startup_timeout: float, progress: Progress | None = None) -> RunResult:
+                   timeout: float, startup_timeout: float, progress: Progress | None = None,
+                   real_time: bool = False) -> RunResult:
     """The catenary node of a run whose pantographs run in other processes."""
     count = settings.pantographs
 
@@ -48,7 +49,7 @@ def serve_catenary(scenario: Scenario, settings: RunSettings, directory: Path, t
                 raise PeerSilent(f'{silent} silent for {timeout:g} s at step {node.step} '
                                  f'(t = {node.time_ns * 1e-9:.3f} s); the run is stopped')
 
-    return record_run(scenario, settings, directory, transport, drive, progress)
+    return record_run(scenario, settings, directory, transport, drive, progress, real_time)
 
 
 def serve_pantograph(scenario: Scenario, settings: RunSettings, index: int, transport: DdsTransport,
