@@ -86,8 +86,7 @@ def record_run(scenario: Scenario, settings: RunSettings, directory: Path, trans
         except Exception as error:
             stopped, failure = f'{type(error).__name__}: {error}', error
         finally:
-            if node.timing is not None:
-                node.timing.stop()
+            node.timing.stop()
         wall = time.perf_counter() - started
         summary = _summary(scenario, settings, side, node, collector, wall, setup, bag.count, stopped)
     (directory / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
@@ -153,6 +152,6 @@ def _summary(scenario: Scenario, settings: RunSettings, side: CatenarySide, node
         'simulated_s': simulated,
         'real_time_factor': simulated / (wall - setup) if wall > setup else None,
         'modal': modal,
-        'real_time': None if node.timing is None else node.timing.summary(),
+        'loop_timing': node.timing.summary(),
         'version': __version__,
     }

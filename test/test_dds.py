@@ -20,6 +20,19 @@ from catenary_sim.transport.dds import DdsTransport, dds_topic, dds_type_name
 NODES = [sys.executable, '-m', 'catenary_sim.cli.nodes']
 
 
+def _rclpy_imports() -> bool:
+    try:
+        import rclpy  # noqa: F401
+        import catenary_msgs  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+TRANSPORTS = ['dds', pytest.param('ros', marks=pytest.mark.skipif(
+    not _rclpy_imports(), reason='rclpy does not import here (ROS 2 Jazzy with catenary_msgs is not sourced)'))]
+
+
 def _example(msgtype: str):
     header = m.header(1_234_567_890, 'catenary')
     values = {
@@ -67,8 +80,8 @@ def test_messages_cross_between_participants_on_loopback():
     assert received[0].position == 512.25
 
 
-def _launch(tmp_path, domain: int, arguments: list[str], out: str):
-    common = ['--scenario', 'seed_tgv', '--domain', str(domain), *arguments]
+def _launch(tmp_path, domain: int, arguments: list[str], out: str, transport: str = 'dds'):
+    common = ['--scenario', 'seed_tgv', '--domain', str(domain), '--transport', transport, *arguments]
     pantographs = int(arguments[arguments.index('--pantographs') + 1]) if '--pantographs' in arguments else 1
     environment = {**os.environ, 'PYTHONUNBUFFERED': '1'}
     peers = [subprocess.Popen(NODES + ['pantograph', *common, '--index', str(i)], env=environment,
@@ -79,11 +92,12 @@ def _launch(tmp_path, domain: int, arguments: list[str], out: str):
     return catenary, peers
 
 
+@pytest.mark.parametrize('transport', TRANSPORTS)
 @pytest.mark.parametrize('pantographs', [1, 2])
-def test_processes_over_dds_equal_the_in_process_run_bit_for_bit(scenarios, tmp_path, pantographs):
+def test_processes_over_dds_equal_the_in_process_run_bit_for_bit(scenarios, tmp_path, pantographs, transport):
     # 2 processes (catenary + 1 pantograph) and 3 (two pantographs): the same contact forces, exactly.
     arguments = ['--pantographs', str(pantographs), '--spacing', '40']
-    catenary, peers = _launch(tmp_path, 62 + pantographs, arguments, 'dds')
+    catenary, peers = _launch(tmp_path, 62 + pantographs, arguments, 'dds', transport)
     assert catenary.wait(timeout=120) == 0, catenary.communicate()[1]
     assert all(p.wait(timeout=30) == 0 for p in peers)
     scenario = scenarios['seed_tgv']
@@ -97,8 +111,9 @@ def test_processes_over_dds_equal_the_in_process_run_bit_for_bit(scenarios, tmp_
     assert summary['pantographs'] == reference.summary['pantographs']
 
 
-def test_a_killed_pantograph_stops_the_catenary_with_a_named_fault(tmp_path):
-    catenary, peers = _launch(tmp_path, 66, ['--timeout', '2'], 'killed')
+@pytest.mark.parametrize('transport', TRANSPORTS)
+def test_a_killed_pantograph_stops_the_catenary_with_a_named_fault(tmp_path, transport):
+    catenary, peers = _launch(tmp_path, 66, ['--timeout', '2'], 'killed', transport)
     deadline = time.monotonic() + 60
     while not (tmp_path / 'killed').exists() and time.monotonic() < deadline:
         time.sleep(0.05)

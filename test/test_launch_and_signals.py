@@ -14,7 +14,7 @@ import pytest
 
 from catenary_sim.recording import read_bag
 
-LAUNCH_FILE = Path(__file__).parents[1] / 'launch' / 'run.launch.py'
+LAUNCH = Path(__file__).parents[1] / 'launch'
 
 
 def _ros_launch_available() -> bool:
@@ -27,12 +27,12 @@ def _ros_launch_available() -> bool:
 
 @pytest.mark.skipif(not _ros_launch_available(),
                     reason='ROS 2 launch is not installed here (it comes with a sourced ROS 2 Jazzy)')
-def test_launch_file_describes_the_run():
-    spec = importlib.util.spec_from_file_location('run_launch', LAUNCH_FILE)
+@pytest.mark.parametrize('name, entities', [('run.launch.py', 5), ('nodes.launch.py', 7)])
+def test_launch_files_describe_their_runs(name, entities):
+    spec = importlib.util.spec_from_file_location(name.replace('.', '_'), LAUNCH / name)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    description = module.generate_launch_description()
-    assert len(description.entities) == 5
+    assert len(module.generate_launch_description().entities) == entities
 
 
 def test_sigterm_leaves_a_closed_bag_and_an_incomplete_summary(tmp_path):

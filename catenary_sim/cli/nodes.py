@@ -15,6 +15,7 @@ import subprocess
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 from catenary_sim.cli.errors import USER_ERRORS
 from catenary_sim.cli.run import ProgressLine, add_run_options, default_directory, format_summary, \
@@ -38,6 +39,10 @@ def _common(parser: argparse.ArgumentParser) -> None:
     add_run_options(parser)
     parser.add_argument('--domain', type=int, default=int(os.environ.get('ROS_DOMAIN_ID', '0')),
                         help='DDS domain id (default: ROS_DOMAIN_ID or 0)')
+    parser.add_argument('--transport', choices=['auto', 'dds', 'ros'], default='auto',
+                        help='ros: rclpy in a sourced ROS 2 Jazzy (parameters also by --ros-args -p NAME:=VALUE '
+                             'and --params-file); dds: Cyclone DDS from PyPI, no ROS; auto (default): ros where '
+                             'rclpy imports, else dds')
     parser.add_argument('--timeout', type=float, default=DEFAULT_TIMEOUT, metavar='S',
                         help=f'a peer silent this long is a fault (default {DEFAULT_TIMEOUT:g} s)')
     parser.add_argument('--startup-timeout', type=float, default=DEFAULT_STARTUP_TIMEOUT, metavar='S',
@@ -59,6 +64,41 @@ def _pantograph_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _rclpy_available() -> bool:
+    try:
+        import rclpy  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _parse(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> tuple[argparse.Namespace, list[str]]:
+    """Flags, with ROS arguments (--ros-args ...) set aside for rclpy; refused with a reason without ROS."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if '--ros-args' in argv and not _rclpy_available():
+        parser.error('--ros-args needs ROS 2 (rclpy); without ROS give the parameters as flags, e.g. --speed 300')
+    if _rclpy_available():
+        from rclpy.utilities import remove_ros_args
+        flags = remove_ros_args(args=['program', *argv])[1:]
+    else:
+        flags = argv
+    return parser.parse_args(flags), argv
+
+
+def _transport(args: argparse.Namespace, argv: list[str], node_name: str) -> Any:
+    """The transport the flags ask for; under ROS its node's parameters override the flags of the same name."""
+    use_ros = args.transport == 'ros' or (args.transport == 'auto' and _rclpy_available())
+    if not use_ros:
+        return DdsTransport(args.domain)
+    from catenary_sim.transport.ros import RclpyTransport
+    transport = RclpyTransport(node_name, args=['program', *argv])
+    for name, value in transport.parameters().items():
+        if not hasattr(args, name):
+            raise ValueError(f'parameter {name!r} is not one of {", ".join(sorted(vars(args)))}')
+        setattr(args, name, Path(value) if name == 'out' else value)
+    return transport
+
+
 def _guarded(run: Callable[[], int]) -> int:
     """Run a node's body: bad input and faults in one line (exit 2), interruption exit 130."""
     interrupt_on_sigterm()
@@ -74,13 +114,13 @@ def _guarded(run: Callable[[], int]) -> int:
 
 def catenary_node_main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``catenary_node``."""
-    args = _catenary_parser().parse_args(argv)
+    args, argv = _parse(_catenary_parser(), argv)
 
     def run() -> int:
+        transport = _transport(args, argv, 'catenary_node')
         scenario = load_scenario(args.scenario)
         settings = settings_from_args(scenario, args)
         directory = args.out or default_directory(scenario.name, settings)
-        transport = DdsTransport(args.domain)
         progress = ProgressLine(f'catenary_node {scenario.name}')
         try:
             result = serve_catenary(scenario, settings, directory, transport, args.timeout, args.startup_timeout,
@@ -97,11 +137,11 @@ def catenary_node_main(argv: Sequence[str] | None = None) -> int:
 
 def pantograph_node_main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``pantograph_node``."""
-    args = _pantograph_parser().parse_args(argv)
+    args, argv = _parse(_pantograph_parser(), argv)
 
     def run() -> int:
+        transport = _transport(args, argv, 'pantograph_node')
         scenario = load_scenario(args.scenario)
-        transport = DdsTransport(args.domain)
         try:
             node = serve_pantograph(scenario, settings_from_args(scenario, args), args.index, transport,
                                     args.timeout, args.startup_timeout)

@@ -137,11 +137,12 @@ def format_summary(summary: dict[str, Any]) -> str:
         modal = summary['modal']
         lines.append(f"modal: {modal['modes']} modes below {modal['fmax_hz']:g} Hz; the linear catenary had droppers "
                      f"that should have slackened in {modal['steps_with_slack_droppers']} steps")
-    if summary.get('real_time'):
-        timing = summary['real_time']
-        lines.append(f"real time: {timing['deadline_misses']} deadline misses in {timing['steps']} steps; loop "
-                     f"latency p50 {timing['latency_p50_ms']:.3f} ms, p99 {timing['latency_p99_ms']:.3f} ms, max "
-                     f"{timing['latency_max_ms']:.3f} ms")
+    timing = summary.get('loop_timing')
+    if timing:
+        paced = f"real time: {timing['deadline_misses']} deadline misses in {timing['steps']} steps; " \
+            if timing['paced'] else 'as fast as possible; '
+        lines.append(f"{paced}loop latency p50 {timing['latency_p50_ms']:.3f} ms, p99 "
+                     f"{timing['latency_p99_ms']:.3f} ms, max {timing['latency_max_ms']:.3f} ms")
     state = 'complete' if summary['complete'] else f"INCOMPLETE ({summary['reason']}) at step " \
                                                    f"{summary['stopped_at_step']}"
     lines.append(f"{state}: {summary['exchange_steps']} exchange steps, wall {summary['wall_s']:.2f} s "

@@ -26,20 +26,23 @@ Record = Callable[[str, str, Any, int], None]
 FRAME = 'catenary'
 
 
-class RealTimeStatistics:
-    """Pacing to the wall clock and what it achieved: step k is due at t0 + k·Δtₓ and must be finished
-    (answers in, catenary advanced) by t0 + (k+1)·Δtₓ; a step finished later is a deadline miss. The loop
-    latency is the time from publishing a step's uplift to having every answer to it (s). Step 0 is the
-    warm-up (first calls, first messages on every connection: tens of ms): the clock t0 starts when it is
-    done, and it is not counted."""
+class LoopTiming:
+    """The loop's timing, and with ``pace`` its pacing to the wall clock.
+
+    The loop latency of a step is the time from publishing its uplift to having every answer to it (s). When
+    paced, step k is due at t0 + k·Δtₓ and must be finished (answers in, catenary advanced) by
+    t0 + (k+1)·Δtₓ; a step finished later is a deadline miss. Step 0 is the warm-up (first calls, first
+    messages on every connection: tens of ms): t0 starts when it is done, and it is not counted.
+    """
 
     SPIN = 2e-4
     """s: the last stretch before a deadline is waited for by spinning, since sleep overshoots."""
     SWITCH_INTERVAL = 2e-4
     """s: while paced, other threads (the bag writer) hand the interpreter back this often (default 5 ms)."""
 
-    def __init__(self, period: float):
+    def __init__(self, period: float, pace: bool):
         self.period = period
+        self.pace = pace
         self.latencies: list[float] = []
         self.misses = 0
         self._saved: tuple[bool, float] | None = None
@@ -47,13 +50,14 @@ class RealTimeStatistics:
         self._published = 0.0
 
     def start(self) -> None:
-        """Begin pacing. Garbage collection pauses of tens of ms would miss deadlines, so the objects made
-        so far are frozen and the collector is off until ``stop`` (the loop's objects are freed by reference
-        counting); the thread switch interval is shortened."""
-        self._saved = (gc.isenabled(), sys.getswitchinterval())
-        gc.freeze()
-        gc.disable()
-        sys.setswitchinterval(self.SWITCH_INTERVAL)
+        """Begin. When pacing, garbage-collection pauses of tens of ms would miss deadlines, so the objects
+        made so far are frozen and the collector is off until ``stop`` (the loop's objects are freed by
+        reference counting), and the thread switch interval is shortened."""
+        if self.pace:
+            self._saved = (gc.isenabled(), sys.getswitchinterval())
+            gc.freeze()
+            gc.disable()
+            sys.setswitchinterval(self.SWITCH_INTERVAL)
         self._origin = time.perf_counter()
 
     def stop(self) -> None:
@@ -67,10 +71,12 @@ class RealTimeStatistics:
             gc.enable()
 
     def wait_for(self, step: int) -> None:
-        due = self._origin + step * self.period
-        while (left := due - time.perf_counter()) > 0:
-            if left > self.SPIN:
-                time.sleep(left - self.SPIN)
+        """Called when step ``step`` is about to be published: when pacing, wait until it is due."""
+        if self.pace:
+            due = self._origin + step * self.period
+            while (left := due - time.perf_counter()) > 0:
+                if left > self.SPIN:
+                    time.sleep(left - self.SPIN)
         self._published = time.perf_counter()
 
     def answered(self, step: int) -> None:
@@ -81,12 +87,13 @@ class RealTimeStatistics:
         now = time.perf_counter()
         if step == 0:
             self._origin = now - self.period      # step 1 is due now
-        elif now > self._origin + (step + 1) * self.period:
+        elif self.pace and now > self._origin + (step + 1) * self.period:
             self.misses += 1
 
-    def summary(self) -> dict[str, float | int]:
+    def summary(self) -> dict[str, float | int | bool]:
         latency = np.array(self.latencies) if self.latencies else np.zeros(1)
-        return {'steps': len(self.latencies), 'deadline_misses': self.misses,
+        return {'paced': self.pace, 'steps': len(self.latencies),
+                'deadline_misses': self.misses if self.pace else None,
                 'latency_p50_ms': float(np.percentile(latency, 50) * 1e3),
                 'latency_p99_ms': float(np.percentile(latency, 99) * 1e3),
                 'latency_max_ms': float(latency.max() * 1e3)}
@@ -106,10 +113,10 @@ class CatenaryNode:
     def __init__(self, side: CatenarySide, transport: Transport, record: Record,
                  snapshot_period: float = 0.02, status_period: float = 0.1, snapshot_spacing: float = 1.0,
                  real_time: bool = False):
-        """``real_time``: pace the steps to the wall clock (step k published at t0 + k·Δtₓ) and keep the
-        timing statistics in ``timing``."""
+        """``real_time``: pace the steps to the wall clock (step k published at t0 + k·Δtₓ); the loop's
+        timing statistics are kept in ``timing`` either way."""
         self.side = side
-        self.timing = RealTimeStatistics(side.settings.exchange_step) if real_time else None
+        self.timing = LoopTiming(side.settings.exchange_step, pace=real_time)
         self.record = record
         self.step = 0
         self.finished = False
@@ -138,8 +145,7 @@ class CatenaryNode:
     def start(self) -> None:
         """Publish step 0: every expected pantograph must be listening (the transport's matching)."""
         self._started = time.perf_counter()
-        if self.timing is not None:
-            self.timing.start()
+        self.timing.start()
         self._publish_step()
 
     def missing(self) -> list[int]:
@@ -163,12 +169,10 @@ class CatenaryNode:
             self._advance()
 
     def _advance(self) -> None:
-        if self.timing is not None:
-            self.timing.answered(self.step)
+        self.timing.answered(self.step)
         forces = np.array([f.force for f in self._forces])
         self.side.advance(self.step, forces)
-        if self.timing is not None:
-            self.timing.finished(self.step)
+        self.timing.finished(self.step)
         self._forces = [None] * len(self._forces)
         self.step += 1
         if self.step == self.side.steps:
@@ -178,8 +182,7 @@ class CatenaryNode:
             self._publish_step()
 
     def _publish_step(self) -> None:
-        if self.timing is not None:
-            self.timing.wait_for(self.step)
+        self.timing.wait_for(self.step)
         stamp = self.time_ns
         wire = self.side.wire_state(self.step)
         positions = self.side.positions(self.step)

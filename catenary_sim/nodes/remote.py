@@ -15,14 +15,14 @@ from catenary_sim.nodes.catenary import CatenaryNode, contact_force_topic, uplif
 from catenary_sim.nodes.pantograph import PantographNode
 from catenary_sim.runner import Progress, RunResult, record_run
 from catenary_sim.simulation import RunSettings, exchange_steps, make_pantographs, run_span
-from catenary_sim.transport.dds import DdsTransport
+from catenary_sim.transport import NetworkTransport
 
 
 class PeerSilent(RuntimeError):
     """A peer did not answer within the timeout."""
 
 
-def serve_catenary(scenario: Scenario, settings: RunSettings, directory: Path, transport: DdsTransport,
+def serve_catenary(scenario: Scenario, settings: RunSettings, directory: Path, transport: NetworkTransport,
                    timeout: float, startup_timeout: float, progress: Progress | None = None,
                    real_time: bool = False) -> RunResult:
     """The catenary node of a run whose pantographs run in other processes."""
@@ -52,7 +52,7 @@ def serve_catenary(scenario: Scenario, settings: RunSettings, directory: Path, t
     return record_run(scenario, settings, directory, transport, drive, progress, real_time)
 
 
-def serve_pantograph(scenario: Scenario, settings: RunSettings, index: int, transport: DdsTransport,
+def serve_pantograph(scenario: Scenario, settings: RunSettings, index: int, transport: NetworkTransport,
                      timeout: float, startup_timeout: float) -> PantographNode:
     """Pantograph ``index`` of a run whose catenary runs in another process; returns once it has answered
     every step of the run."""

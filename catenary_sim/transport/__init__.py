@@ -2,7 +2,8 @@
 
 A node's logic publishes through the callables ``publisher`` returns and is driven by the callbacks it
 registered with ``subscribe``; ``spin_once`` delivers what has arrived. Implementations: in-process
-(deterministic, the default for batch runs); Cyclone DDS and rclpy come with the node suite.
+(deterministic, the default for batch runs), Cyclone DDS from PyPI (transport.dds) and rclpy
+(transport.ros).
 """
 from __future__ import annotations
 
@@ -27,3 +28,19 @@ class Transport(Protocol):
 
     def close(self) -> None:
         """Release the transport's resources."""
+
+
+class NetworkTransport(Transport, Protocol):
+    """A transport between processes (DDS, rclpy): peers must be discovered and matched first."""
+
+    def matched(self, topic: str) -> int:
+        """How many remote readers the writer of ``topic`` is matched with."""
+
+    def readers_matched(self) -> list[int]:
+        """For each subscription, how many remote writers it is matched with."""
+
+    def wait_for(self, condition: Callable[[], bool], timeout: float, what: str) -> None:
+        """Until ``condition()``; TimeoutError naming ``what`` after ``timeout`` s."""
+
+    def announce(self, node_name: str, namespace: str = '/') -> None:
+        """Make the node known to ROS 2 tools."""

@@ -1,0 +1,56 @@
+"""Benchmark: the lock-step between processes over Cyclone DDS (loopback), Δtₓ = 1 ms.
+
+Each case starts a catenary_node and a pantograph_node process and reads the catenary's summary.json:
+exchanges per second (offline, as fast as possible) or deadline misses (real time, paced at 1 kHz), and the
+loop latency (uplift published → answer in) p50 / p99 / max. The catenary steps the full model inside each
+exchange.
+
+    python bench/bench_dds.py [--quick]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+NODES = [sys.executable, '-m', 'catenary_sim.cli.nodes']
+CASES = (
+    ('pantocat 320 km/h, offline', ['--scenario', 'pantocat']),
+    ('seed_tgv 250 km/h, offline', ['--scenario', 'seed_tgv']),
+    ('seed_tgv 250 km/h, real time', ['--scenario', 'seed_tgv', '--real-time']),
+    ('pantocat 33 km/h, real time (60 s)', ['--scenario', 'pantocat', '--speed', '33', '--real-time']),
+)
+
+
+def run_case(arguments: list[str], domain: int) -> dict:
+    common = [*arguments, '--domain', str(domain), '--timeout', '10']
+    with tempfile.TemporaryDirectory() as folder:
+        out = Path(folder) / 'bag'
+        pantograph = subprocess.Popen(NODES + ['pantograph', *common, '--index', '0'], stdout=subprocess.DEVNULL,
+                                      stderr=subprocess.DEVNULL)
+        subprocess.run(NODES + ['catenary', *common, '--out', str(out)], check=True, stdout=subprocess.DEVNULL,
+                       stderr=subprocess.DEVNULL)
+        pantograph.wait(timeout=60)
+        return json.loads((out / 'summary.json').read_text())
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--quick', action='store_true', help='leave out the 60 s real-time case')
+    args = parser.parse_args()
+    print(f"{'case':<38}{'steps':>7}{'exchanges/s':>12}{'misses':>8}{'p50 [ms]':>10}{'p99 [ms]':>10}"
+          f"{'max [ms]':>10}")
+    for number, (label, arguments) in enumerate(CASES[:-1] if args.quick else CASES):
+        summary = run_case(arguments, domain=80 + number)
+        timing = summary['loop_timing']
+        rate = summary['exchange_steps'] / (summary['wall_s'] - summary['setup_s'])
+        misses = '' if timing['deadline_misses'] is None else timing['deadline_misses']
+        print(f"{label:<38}{summary['exchange_steps']:>7}{rate:12.0f}{misses:>8}{timing['latency_p50_ms']:10.3f}"
+              f"{timing['latency_p99_ms']:10.3f}{timing['latency_max_ms']:10.3f}", flush=True)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,91 @@
+"""rclpy transport: the nodes inside a ROS 2 Jazzy graph (needs ROS 2 sourced and catenary_msgs built).
+
+Messages stay the rosbags objects the node logic uses; they cross into ROS as their CDR bytes (rclpy
+publishes serialised messages and raw subscriptions deliver them), so there is no field-by-field copy and
+the bytes are exactly those of the other transports. QoS as the DDS transport: reliable, volatile, keep last.
+Tested where rclpy imports; elsewhere those tests are skipped.
+"""
+from __future__ import annotations
+
+import importlib
+import time
+from typing import Any
+
+from catenary_sim import messages as m
+from catenary_sim.transport import Callback, Publish
+from catenary_sim.transport.dds import DEPTH
+
+
+def ros_class(msgtype: str) -> type:
+    """The generated Python class of a ROS 2 message type, e.g. catenary_msgs.msg.Uplift."""
+    package, kind, name = msgtype.split('/')
+    return getattr(importlib.import_module(f'{package}.{kind}'), name)
+
+
+class RclpyTransport:
+    """One rclpy node; the same calls as the DDS transport."""
+
+    def __init__(self, node_name: str, namespace: str = '/', args: list[str] | None = None):
+        import rclpy
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+        if not rclpy.ok():
+            rclpy.init(args=args)
+        self._rclpy = rclpy
+        self.node = rclpy.create_node(node_name, namespace=namespace,
+                                      automatically_declare_parameters_from_overrides=True)
+        self._qos = QoSProfile(depth=DEPTH, reliability=ReliabilityPolicy.RELIABLE,
+                               durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+        self._publishers: dict[str, Any] = {}
+        self._subscriptions: list[Any] = []
+        self._delivered = 0
+
+    def parameters(self) -> dict[str, Any]:
+        """The node's parameters given with --ros-args -p / --params-file, by name."""
+        return {name: parameter.value for name, parameter in self.node.get_parameters_by_prefix('').items()
+                if name != 'use_sim_time'}
+
+    def publisher(self, topic: str, msgtype: str) -> Publish:
+        publisher = self.node.create_publisher(ros_class(msgtype), topic, self._qos)
+        self._publishers[topic] = publisher
+        store = m.typestore()
+        return lambda message: publisher.publish(store.serialize_cdr(message, msgtype))
+
+    def subscribe(self, topic: str, msgtype: str, callback: Callback) -> None:
+        store = m.typestore()
+
+        def deliver(raw: bytes) -> None:
+            self._delivered += 1
+            callback(store.deserialize_cdr(raw, msgtype))
+
+        self._subscriptions.append(self.node.create_subscription(ros_class(msgtype), topic, deliver, self._qos,
+                                                                 raw=True))
+
+    def matched(self, topic: str) -> int:
+        return self._publishers[topic].get_subscription_count()
+
+    def readers_matched(self) -> list[int]:
+        return [subscription.get_publisher_count() for subscription in self._subscriptions]
+
+    def spin_once(self, timeout: float = 0.1, max_messages: int = 1000) -> int:
+        before = self._delivered
+        self._rclpy.spin_once(self.node, timeout_sec=timeout)
+        while self._delivered - before < max_messages:
+            count = self._delivered
+            self._rclpy.spin_once(self.node, timeout_sec=0.0)
+            if self._delivered == count:
+                break
+        return self._delivered - before
+
+    def wait_for(self, condition: Any, timeout: float, what: str) -> None:
+        deadline = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > deadline:
+                raise TimeoutError(f'{what} within {timeout:g} s')
+            self._rclpy.spin_once(self.node, timeout_sec=0.01)
+
+    def announce(self, node_name: str, namespace: str = '/') -> None:
+        """Nothing to do: rclpy announces its nodes to the graph itself."""
+
+    def close(self) -> None:
+        self.node.destroy_node()
