@@ -155,3 +155,53 @@ def test_nodes_announce_themselves_for_ros_tools():
     assert (entities.node_namespace, entities.node_name) == ('/pantograph_0', 'pantograph_node')
     assert len(entities.reader_gid_seq) == 1 and len(entities.writer_gid_seq) == 1
     assert bytes(info.gid.data) == node.participant.guid.bytes
+
+
+def test_stale_early_and_duplicate_messages_over_dds_are_dropped(scenarios, tmp_path):
+    # A third participant on the loopback graph answers for pantograph 0 too: every real answer again (a
+    # duplicate, or stale if the step is already over), one for a step far ahead (early) and one for the
+    # step before (stale), all with absurd forces. The catenary must count them and apply none: its forces
+    # equal the in-process run's.
+    import threading
+    catenary, peers = _launch(tmp_path, 68, ['--pantographs', '2', '--spacing', '40'], 'rogue')
+    rogue = DdsTransport(domain_id=68)
+    publish = rogue.publisher('/pantograph_0/contact_force', m.CONTACT_FORCE)
+    force_class = m.message_class(m.CONTACT_FORCE)
+
+    def bogus(uplift) -> None:
+        for step in [uplift.step + 1000] + ([uplift.step - 1] if uplift.step else []):
+            publish(force_class(header=uplift.header, step=step, force=1e6, in_contact=True, head_height=0.0,
+                                head_velocity=0.0))
+
+    repeated: set[int] = set()
+
+    def repeat(answer) -> None:  # once per step: the copy comes back to this participant's own reader too
+        if answer.force != 1e6 and answer.step not in repeated:
+            repeated.add(answer.step)
+            publish(answer)
+
+    rogue.subscribe('/pantograph_0/uplift', m.UPLIFT, bogus)
+    rogue.subscribe('/pantograph_0/contact_force', m.CONTACT_FORCE, repeat)
+    done = threading.Event()
+
+    def spin() -> None:
+        while not done.is_set():
+            rogue.spin_once(0.01)
+
+    thread = threading.Thread(target=spin, daemon=True)
+    thread.start()
+    try:
+        assert catenary.wait(timeout=120) == 0, catenary.communicate()[1]
+    finally:
+        done.set()
+        thread.join()
+    summary = json.loads((tmp_path / 'rogue' / 'summary.json').read_text())
+    dropped = summary['lockstep_dropped']
+    assert dropped['early'] > 0 and dropped['stale'] > 0 and dropped['stale'] + dropped['duplicate'] > 100
+    scenario = scenarios['seed_tgv']
+    reference = run_in_process(scenario, RunSettings.from_scenario(scenario, pantographs=2, spacing=40.0),
+                               tmp_path / 'clean')
+    over_dds, _ = read_bag(tmp_path / 'rogue')
+    clean, _ = read_bag(reference.directory)
+    for i in range(2):
+        assert np.array_equal(over_dds.series(i, 1e-3).force, clean.series(i, 1e-3).force)

@@ -123,6 +123,7 @@ class CatenaryNode:
         self.counts = {'stale': 0, 'early': 0, 'duplicate': 0}
         pantographs = side.settings.pantographs
         self._forces: list[Any | None] = [None] * pantographs
+        self._last_uplift: list[Any] = [None] * pantographs
         self._publish_uplift = [transport.publisher(uplift_topic(i), m.UPLIFT) for i in range(pantographs)]
         self._publishers = {topic: (msgtype, transport.publisher(topic, msgtype)) for topic, msgtype in (
             ('/clock', m.CLOCK), ('/catenary/supports', m.CATENARY_STATE), ('/catenary/state', m.CATENARY_STATE),
@@ -147,6 +148,12 @@ class CatenaryNode:
         self._started = time.perf_counter()
         self.timing.start()
         self._publish_step()
+
+    def resend(self) -> None:
+        """Publish the current step's uplift again to the pantographs that have not answered it (a late
+        joiner, or a lost message); one that had answered drops it as stale. Not recorded twice."""
+        for i in self.missing():
+            self._publish_uplift[i](self._last_uplift[i])
 
     def missing(self) -> list[int]:
         """The pantographs whose answer to the current step has not arrived."""
@@ -191,6 +198,7 @@ class CatenaryNode:
             message = uplift_class(header=m.header(stamp, FRAME), step=self.step, position=float(positions[i]),
                                    height=float(wire.height[i]), velocity=float(wire.velocity[i]))
             self.record(uplift_topic(i), m.UPLIFT, message, stamp)
+            self._last_uplift[i] = message
             publish(message)
         self._send('/clock', m.message_class(m.CLOCK)(clock=m.stamp(stamp)))
         self._send_state('/catenary/supports', self._support_nodes)

@@ -1,9 +1,10 @@
 """Nodes as separate processes: the catenary or one pantograph, on a transport between processes (DDS).
 
 The lock-step protocol is the same as in one process (catenary_sim.nodes); what is added here is what a
-network needs: start only when every expected peer is matched, and a watchdog on the peers: a peer silent for
-longer than ``timeout`` is a fault, reported with the peer and the step, after which the catenary side closes
-its recording (an incomplete summary says why).
+network needs: start only when every expected peer is matched; send the current step again to a peer that
+has not answered it after RESEND s (a late joiner or a lost sample: matching only says that *some* reader is
+there); and a watchdog on the peers: a peer silent for longer than ``timeout`` is a fault, reported with the
+peer and the step, after which the catenary side closes its recording (an incomplete summary says why).
 """
 from __future__ import annotations
 
@@ -16,6 +17,10 @@ from catenary_sim.nodes.pantograph import PantographNode
 from catenary_sim.runner import Progress, RunResult, record_run
 from catenary_sim.simulation import RunSettings, exchange_steps, make_pantographs, run_span
 from catenary_sim.transport import NetworkTransport
+
+
+RESEND = 0.25
+"""s without any message after which the current step's uplift is sent again to who has not answered."""
 
 
 class PeerSilent(RuntimeError):
@@ -38,13 +43,16 @@ def serve_catenary(scenario: Scenario, settings: RunSettings, directory: Path, t
         transport.wait_for(matched, startup_timeout, f'not every one of the {count} pantograph(s) appeared '
                            f'(expected /pantograph_0 … /pantograph_{count - 1})')
         node.start()
-        heard = time.monotonic()
+        heard = resent = time.monotonic()
         while not node.finished:
             if transport.spin_once(timeout=0.05) > 0:
                 heard = time.monotonic()
                 if progress:
                     progress(node.step, node.side.steps)
-            elif time.monotonic() - heard > timeout:
+            elif time.monotonic() - max(heard, resent) > RESEND:
+                node.resend()
+                resent = time.monotonic()
+            if time.monotonic() - heard > timeout:
                 silent = ', '.join(f'pantograph_{i}' for i in node.missing())
                 raise PeerSilent(f'{silent} silent for {timeout:g} s at step {node.step} '
                                  f'(t = {node.time_ns * 1e-9:.3f} s); the run is stopped')

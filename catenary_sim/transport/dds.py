@@ -186,7 +186,10 @@ class DdsTransport:
         delivered = 0
         self._waitset.wait(duration(seconds=timeout))
         for reader, msgtype, callback in self._readers:
+            data_class = self.types.idl_class(msgtype)
             for sample in reader.take(N=max(1, max_messages - delivered)):
+                if not isinstance(sample, data_class):   # an instance-state notice (a writer went away)
+                    continue
                 callback(self.types.from_dds(sample, msgtype))
                 delivered += 1
         return delivered
