@@ -15,8 +15,14 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>catenary_msgs</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
   <!-- rosbags (message types, MCAP recording) comes from PyPI: pip install 'rosbags>=0.11,<0.12';
-       we found no rosdep key for it to declare here. -->
+       we found no rosdep key for it to declare here. cyclonedds (PyPI) is only for running the nodes
+       without ROS; under ROS they use rclpy. -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -28,6 +28,7 @@ setup(
         'PyYAML>=6.0,<7',
         'matplotlib>=3.7,<4',
         'rosbags>=0.11,<0.12',
+        'cyclonedds>=0.10.5,<12',
     ],
     extras_require={'test': ['pytest>=7.4,<10']},
     zip_safe=False,

@@ -205,3 +205,21 @@ def test_stale_early_and_duplicate_messages_over_dds_are_dropped(scenarios, tmp_
     clean, _ = read_bag(reference.directory)
     for i in range(2):
         assert np.array_equal(over_dds.series(i, 1e-3).force, clean.series(i, 1e-3).force)
+
+
+def test_launch_command_and_ctrl_c(tmp_path):
+    # catenary-sim launch starts the node processes over DDS; an interrupt stops all of them and the
+    # catenary node leaves a closed bag with a summary saying it was interrupted.
+    out = tmp_path / 'launched'
+    launcher = subprocess.Popen([sys.executable, '-m', 'catenary_sim', 'launch', 'pantocat', '--domain', '69',
+                                 '--out', str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not out.exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(1.0)
+    launcher.send_signal(signal.SIGINT)
+    stdout, _ = launcher.communicate(timeout=60)
+    assert launcher.returncode != 0 and 'INCOMPLETE' in stdout
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['complete'] is False and 'interrupted' in summary['reason']
+    read_bag(out)  # closed and readable

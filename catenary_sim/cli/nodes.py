@@ -22,7 +22,6 @@ from catenary_sim.cli.run import ProgressLine, add_run_options, default_director
     interrupt_on_sigterm, settings_from_args
 from catenary_sim.config import DEFAULT_SCENARIO, load_scenario
 from catenary_sim.nodes.remote import PeerSilent, serve_catenary, serve_pantograph
-from catenary_sim.transport.dds import DdsTransport
 
 DEFAULT_TIMEOUT = 5.0
 """s a peer may stay silent during a run."""
@@ -39,6 +38,9 @@ def _common(parser: argparse.ArgumentParser) -> None:
     add_run_options(parser)
     parser.add_argument('--domain', type=int, default=int(os.environ.get('ROS_DOMAIN_ID', '0')),
                         help='DDS domain id (default: ROS_DOMAIN_ID or 0)')
+    parser.add_argument('--dds-config', type=Path, metavar='XML',
+                        help='Cyclone DDS configuration file (default: CYCLONEDDS_URI if set, else the shipped '
+                             'loopback-only configuration)')
     parser.add_argument('--transport', choices=['auto', 'dds', 'ros'], default='auto',
                         help='ros: rclpy in a sourced ROS 2 Jazzy (parameters also by --ros-args -p NAME:=VALUE '
                              'and --params-file); dds: Cyclone DDS from PyPI, no ROS; auto (default): ros where '
@@ -89,7 +91,10 @@ def _transport(args: argparse.Namespace, argv: list[str], node_name: str) -> Any
     """The transport the flags ask for; under ROS its node's parameters override the flags of the same name."""
     use_ros = args.transport == 'ros' or (args.transport == 'auto' and _rclpy_available())
     if not use_ros:
-        return DdsTransport(args.domain)
+        from catenary_sim.transport.dds import DdsTransport   # cyclonedds: only where DDS is used
+
+        config = args.dds_config.read_text(encoding='utf-8') if args.dds_config else None
+        return DdsTransport(args.domain, config)
     from catenary_sim.transport.ros import RclpyTransport
     transport = RclpyTransport(node_name, args=['program', *argv])
     for name, value in transport.parameters().items():
@@ -165,6 +170,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument('--spacing', type=float, metavar='M')
     add_run_options(parser)
     parser.add_argument('--domain', type=int, default=int(os.environ.get('ROS_DOMAIN_ID', '0')))
+    parser.add_argument('--dds-config', type=Path, metavar='XML', help='Cyclone DDS configuration file')
     parser.add_argument('--timeout', type=float, default=DEFAULT_TIMEOUT, metavar='S')
     parser.add_argument('--out', type=Path, metavar='DIR')
     parser.set_defaults(run=launch)
@@ -176,10 +182,10 @@ def node_arguments(args: argparse.Namespace) -> list[str]:
     flags += ['--scenario', args.config, '--stepper', args.stepper, '--contact', args.contact,
              '--exchange-step', repr(args.exchange_step), '--modal-fmax', repr(args.modal_fmax),
              '--domain', str(args.domain), '--timeout', repr(args.timeout)]
-    for name in ('speed', 'pantographs', 'spacing', 'time_step'):
+    for name in ('speed', 'pantographs', 'spacing', 'time_step', 'dds_config'):
         value = getattr(args, name)
         if value is not None:
-            flags += [f'--{name.replace("_", "-")}', repr(value)]
+            flags += [f'--{name.replace("_", "-")}', str(value) if isinstance(value, Path) else repr(value)]
     return flags
 
 
