@@ -18,6 +18,8 @@ from catenary_sim.simulation import RunSettings
 from catenary_sim.transport.dds import DdsTransport, dds_topic, dds_type_name
 
 NODES = [sys.executable, '-m', 'catenary_sim.cli.nodes']
+BASE = 100 + os.getpid() % 120
+"""DDS domain ids of this test run: BASE + 0 … 9, apart from any other run on the machine."""
 
 
 def _rclpy_imports() -> bool:
@@ -66,7 +68,7 @@ def test_ros_naming_conventions():
 
 
 def test_messages_cross_between_participants_on_loopback():
-    sender, receiver = DdsTransport(domain_id=61), DdsTransport(domain_id=61)
+    sender, receiver = DdsTransport(domain_id=BASE + 1), DdsTransport(domain_id=BASE + 1)
     received = []
     receiver.subscribe('/pantograph_0/uplift', m.UPLIFT, received.append)
     publish = sender.publisher('/pantograph_0/uplift', m.UPLIFT)
@@ -97,7 +99,7 @@ def _launch(tmp_path, domain: int, arguments: list[str], out: str, transport: st
 def test_processes_over_dds_equal_the_in_process_run_bit_for_bit(scenarios, tmp_path, pantographs, transport):
     # 2 processes (catenary + 1 pantograph) and 3 (two pantographs): the same contact forces, exactly.
     arguments = ['--pantographs', str(pantographs), '--spacing', '40']
-    catenary, peers = _launch(tmp_path, 62 + pantographs, arguments, 'dds', transport)
+    catenary, peers = _launch(tmp_path, BASE + 2 + pantographs, arguments, 'dds', transport)
     assert catenary.wait(timeout=120) == 0, catenary.communicate()[1]
     assert all(p.wait(timeout=30) == 0 for p in peers)
     scenario = scenarios['seed_tgv']
@@ -113,7 +115,7 @@ def test_processes_over_dds_equal_the_in_process_run_bit_for_bit(scenarios, tmp_
 
 @pytest.mark.parametrize('transport', TRANSPORTS)
 def test_a_killed_pantograph_stops_the_catenary_with_a_named_fault(tmp_path, transport):
-    catenary, peers = _launch(tmp_path, 66, ['--timeout', '2'], 'killed', transport)
+    catenary, peers = _launch(tmp_path, BASE + 6, ['--timeout', '2'], 'killed', transport)
     deadline = time.monotonic() + 60
     while not (tmp_path / 'killed').exists() and time.monotonic() < deadline:
         time.sleep(0.05)
@@ -137,11 +139,11 @@ def test_nodes_announce_themselves_for_ros_tools():
     from cyclonedds.topic import Topic
     from cyclonedds.util import duration
     from catenary_sim.transport.dds import DISCOVERY
-    node = DdsTransport(domain_id=67)
+    node = DdsTransport(domain_id=BASE + 7)
     node.publisher('/pantograph_0/contact_force', m.CONTACT_FORCE)
     node.subscribe('/pantograph_0/uplift', m.UPLIFT, lambda message: None)
     node.announce('pantograph_node', '/pantograph_0')
-    listener = DdsTransport(domain_id=67)
+    listener = DdsTransport(domain_id=BASE + 7)
     qos = Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.Durability.TransientLocal,
               Policy.History.KeepLast(1))
     reader = DataReader(listener.participant, Topic(listener.participant, 'ros_discovery_info',
@@ -163,8 +165,8 @@ def test_stale_early_and_duplicate_messages_over_dds_are_dropped(scenarios, tmp_
     # step before (stale), all with absurd forces. The catenary must count them and apply none: its forces
     # equal the in-process run's.
     import threading
-    catenary, peers = _launch(tmp_path, 68, ['--pantographs', '2', '--spacing', '40'], 'rogue')
-    rogue = DdsTransport(domain_id=68)
+    catenary, peers = _launch(tmp_path, BASE + 8, ['--pantographs', '2', '--spacing', '40'], 'rogue')
+    rogue = DdsTransport(domain_id=BASE + 8)
     publish = rogue.publisher('/pantograph_0/contact_force', m.CONTACT_FORCE)
     force_class = m.message_class(m.CONTACT_FORCE)
 
@@ -211,7 +213,7 @@ def test_launch_command_and_ctrl_c(tmp_path):
     # catenary-sim launch starts the node processes over DDS; an interrupt stops all of them and the
     # catenary node leaves a closed bag with a summary saying it was interrupted.
     out = tmp_path / 'launched'
-    launcher = subprocess.Popen([sys.executable, '-m', 'catenary_sim', 'launch', 'pantocat', '--domain', '69',
+    launcher = subprocess.Popen([sys.executable, '-m', 'catenary_sim', 'launch', 'pantocat', '--domain', str(BASE + 9),
                                  '--out', str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
     while not out.exists() and time.monotonic() < deadline:

@@ -7,6 +7,7 @@ registered with ``subscribe``; ``spin_once`` delivers what has arrived. Implemen
 """
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from typing import Any, Protocol
 
@@ -28,6 +29,15 @@ class Transport(Protocol):
 
     def close(self) -> None:
         """Release the transport's resources."""
+
+
+def wait_until(condition: Callable[[], bool], timeout: float, what: str, idle: Callable[[], None]) -> None:
+    """Call ``idle()`` until ``condition()`` holds; TimeoutError saying ``what`` after ``timeout`` s."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            raise TimeoutError(f'{what} within {timeout:g} s')
+        idle()
 
 
 class NetworkTransport(Transport, Protocol):

@@ -31,7 +31,7 @@ from cyclonedds.util import duration
 from rosbags.typesys.store import Nodetype
 
 from catenary_sim import messages as m
-from catenary_sim.transport import Callback, Publish
+from catenary_sim.transport import Callback, Publish, wait_until
 
 _DOMAINS: dict[int, Domain] = {}
 """The configured domains of this process (Cyclone allows one configuration per domain id and process)."""
@@ -196,11 +196,7 @@ class DdsTransport:
 
     def wait_for(self, condition: Any, timeout: float, what: str) -> None:
         """Poll ``condition()`` until true; TimeoutError naming ``what`` after ``timeout`` s."""
-        deadline = time.monotonic() + timeout
-        while not condition():
-            if time.monotonic() > deadline:
-                raise TimeoutError(f'{what} within {timeout:g} s')
-            time.sleep(0.01)
+        wait_until(condition, timeout, what, lambda: time.sleep(0.01))
 
     def announce(self, node_name: str, namespace: str = '/') -> None:
         """Publish this participant's ``ros_discovery_info`` (rmw_dds_common ParticipantEntitiesInfo: the node

@@ -8,11 +8,10 @@ Tested where rclpy imports; elsewhere those tests are skipped.
 from __future__ import annotations
 
 import importlib
-import time
 from typing import Any
 
 from catenary_sim import messages as m
-from catenary_sim.transport import Callback, Publish
+from catenary_sim.transport import Callback, Publish, wait_until
 from catenary_sim.transport.dds import DEPTH
 
 
@@ -78,11 +77,7 @@ class RclpyTransport:
         return self._delivered - before
 
     def wait_for(self, condition: Any, timeout: float, what: str) -> None:
-        deadline = time.monotonic() + timeout
-        while not condition():
-            if time.monotonic() > deadline:
-                raise TimeoutError(f'{what} within {timeout:g} s')
-            self._rclpy.spin_once(self.node, timeout_sec=0.01)
+        wait_until(condition, timeout, what, lambda: self._rclpy.spin_once(self.node, timeout_sec=0.01))
 
     def announce(self, node_name: str, namespace: str = '/') -> None:
         """Nothing to do: rclpy announces its nodes to the graph itself."""
