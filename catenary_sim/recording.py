@@ -138,6 +138,13 @@ class BagRecorder:
         self.close()
 
 
+def bag_topics(directory: Path) -> dict[str, int]:
+    """The topics of a bag directory and their message counts, from its metadata.yaml."""
+    metadata = yaml.safe_load((Path(directory) / 'metadata.yaml').read_text(encoding='utf-8'))
+    return {entry['topic_metadata']['name']: entry['message_count']
+            for entry in metadata['rosbag2_bagfile_information']['topics_with_message_count']}
+
+
 def read_bag(directory: Path) -> tuple[SeriesCollector, dict[str, str]]:
     """The series of a recorded run and its custom data (scenario text, settings)."""
     collector = SeriesCollector()

@@ -1,0 +1,89 @@
+"""Analysis of recorded runs: the statistics of DESIGN §10 per pantograph and per span, read from bags.
+
+A bag holding the project's topics (written by catenary-sim, the node suite, or ``ros2 bag record`` of a ROS
+graph running them) is read back into the same series the run used; the statistics come from the same
+functions as the run's summary, so they agree with it exactly.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from catenary_sim.config import Scenario, parse_scenario
+from catenary_sim.recording import SCENARIO_KEY, SETTINGS_KEY, SeriesCollector, bag_topics, read_bag
+from catenary_sim.statistics import ForceSeries, contact_statistics
+
+REQUIRED_TOPICS = ('/pantograph_0/uplift', '/pantograph_0/contact_force')
+
+
+class AnalysisError(ValueError):
+    """A bag that cannot be analysed (not a bag, or without the project's topics)."""
+
+
+@dataclass(frozen=True)
+class Recording:
+    """A recorded run: its series, and the scenario and settings it carries (if it does)."""
+
+    path: Path
+    collector: SeriesCollector
+    scenario: Scenario | None
+    exchange_step: float
+
+    @property
+    def name(self) -> str:
+        return self.path.name
+
+    def series(self, index: int) -> ForceSeries:
+        return self.collector.series(index, self.exchange_step)
+
+
+def load_recording(path: Path, exchange_step: float | None = None) -> Recording:
+    """Read a bag directory; refuse with the topics it has if the project's are missing."""
+    path = Path(path)
+    if not (path / 'metadata.yaml').is_file():
+        raise AnalysisError(f'{path}: not a rosbag2 directory (no metadata.yaml)')
+    topics = bag_topics(path)
+    missing = [t for t in REQUIRED_TOPICS if t not in topics]
+    if missing:
+        raise AnalysisError(f'{path}: no {", ".join(missing)}; the bag has: {", ".join(sorted(topics)) or "nothing"}')
+    collector, custom = read_bag(path)
+    scenario = parse_scenario(custom[SCENARIO_KEY], f'{path} (scenario)') if SCENARIO_KEY in custom else None
+    if exchange_step is None:
+        exchange_step = json.loads(custom[SETTINGS_KEY])['exchange_step'] if SETTINGS_KEY in custom else 1e-3
+    return Recording(path, collector, scenario, exchange_step)
+
+
+def window_of(recording: Recording, window: tuple[float, float] | None) -> tuple[float, float]:
+    """The analysis window (m): the one given, else the recorded scenario's."""
+    if window is not None:
+        return window
+    if recording.scenario is None:
+        raise AnalysisError(f'{recording.path}: the bag carries no scenario; give --window START END (m)')
+    return recording.scenario.line.analysis_window
+
+
+def pantograph_report(recording: Recording, window: tuple[float, float]) -> list[dict[str, Any]]:
+    """Per pantograph: filtered statistics, raw ones under 'raw', and per span under 'spans'."""
+    result = []
+    for index in recording.collector.pantographs:
+        series = recording.series(index)
+        entry: dict[str, Any] = {'index': index, **contact_statistics(series, window).as_dict(),
+                                 'raw': contact_statistics(series, window, cutoff=None).as_dict()}
+        if recording.scenario is not None:
+            length = recording.scenario.line.span_length
+            first, last = int(round(window[0] / length)), int(round(window[1] / length))
+            entry['spans'] = [{'span': k + 1, **contact_statistics(series, (k * length, (k + 1) * length)).as_dict()}
+                              for k in range(first, last)]
+        result.append(entry)
+    return result
+
+
+def series_table(recording: Recording, index: int) -> dict[str, np.ndarray]:
+    """Pantograph ``index``'s series as named columns (SI units in the names), for export."""
+    series = recording.series(index)
+    return {'time_s': series.time, 'position_m': series.position, 'contact_force_N': series.force,
+            'wire_height_m': series.wire_height, 'head_height_m': series.head_height}

@@ -1,0 +1,92 @@
+"""``catenary-sim analyze``: statistics, plots, an HTML report and CSV series of one or several bags."""
+from __future__ import annotations
+
+import argparse
+import base64
+import csv
+import html
+import json
+from pathlib import Path
+
+from catenary_sim.analysis import AnalysisError, load_recording, pantograph_report, series_table, window_of
+from catenary_sim.cli.run import STATISTICS
+
+COLUMNS = STATISTICS
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        'analyze', help='statistics, plots and a report of recorded runs (bags)',
+        description='Read rosbag2 directories holding the project\'s topics and compute the contact-force '
+                    'statistics (20 Hz low-pass, per pantograph and per span), side by side for several bags.')
+    parser.add_argument('bags', nargs='+', type=Path, metavar='BAG')
+    parser.add_argument('--window', nargs=2, type=float, metavar=('START', 'END'),
+                        help="analysis window in m (default: each bag's scenario's)")
+    parser.add_argument('--json', type=Path, metavar='OUT', help='write every statistic as JSON')
+    parser.add_argument('--plots', type=Path, metavar='DIR', help='write the figures as PNG there')
+    parser.add_argument('--report', type=Path, metavar='HTML', help='write a self-contained HTML report')
+    parser.add_argument('--csv', type=Path, metavar='DIR', help='write each pantograph\'s series as CSV there')
+    parser.set_defaults(run=run)
+
+
+def _table(results: dict[str, list[dict]]) -> list[list[str]]:
+    rows = [['bag', 'pantograph'] + [label for _, label in COLUMNS]]
+    for bag, pantographs in results.items():
+        for p in pantographs:
+            rows.append([bag, str(p['index'])] + ['' if p[key] is None else f'{p[key]:.3f}' for key, _ in COLUMNS])
+    return rows
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        recordings = [load_recording(bag) for bag in args.bags]
+        window = tuple(args.window) if args.window else None
+        windows = {r.name: window_of(r, window) for r in recordings}
+        results = {r.name: pantograph_report(r, windows[r.name]) for r in recordings}
+    except AnalysisError as problem:
+        raise SystemExit(f'catenary-sim analyze: {problem}') from None
+    rows = _table(results)
+    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
+    for row in rows:
+        print('  '.join(cell.rjust(width) for cell, width in zip(row, widths)))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({'windows_m': windows, 'pantographs': results}, indent=2) + '\n')
+        print(f'wrote {args.json}')
+    if args.csv:
+        args.csv.mkdir(parents=True, exist_ok=True)
+        for recording in recordings:
+            for index in recording.collector.pantographs:
+                table = series_table(recording, index)
+                path = args.csv / f'{recording.name}-pantograph_{index}.csv'
+                with path.open('w', newline='') as handle:
+                    writer = csv.writer(handle)
+                    writer.writerow(table)
+                    writer.writerows(zip(*(values.tolist() for values in table.values())))
+                print(f'wrote {path}')
+    figures = []
+    if args.plots or args.report:
+        from catenary_sim.plots.analysis import plot_recordings
+
+        first = windows[recordings[0].name]
+        figures = plot_recordings(recordings, first, args.plots or args.report.parent / 'figures')
+        for path in figures:
+            print(f'wrote {path}')
+    if args.report:
+        args.report.write_text(_report(rows, figures, windows))
+        print(f'wrote {args.report}')
+    return 0
+
+
+def _report(rows: list[list[str]], figures: list[Path], windows: dict) -> str:
+    """A self-contained HTML page: the table and the figures embedded as data URIs."""
+    head = ''.join(f'<th>{html.escape(cell)}</th>' for cell in rows[0])
+    body = ''.join('<tr>' + ''.join(f'<td>{html.escape(cell)}</td>' for cell in row) + '</tr>' for row in rows[1:])
+    images = ''.join(f'<h2>{html.escape(path.stem)}</h2><img alt="{html.escape(path.stem)}" src="data:image/png;'
+                     f'base64,{base64.b64encode(path.read_bytes()).decode()}">' for path in figures)
+    spans = ', '.join(f'{html.escape(name)}: {a:g}–{b:g} m' for name, (a, b) in windows.items())
+    return (f'<!DOCTYPE html><html><head><meta charset="utf-8"><title>catenary_sim report</title><style>'
+            'body{font-family:sans-serif;margin:2em}td,th{padding:0.2em 0.6em;text-align:right}'
+            'table{border-collapse:collapse}tr:nth-child(even){background:#f3f3f3}img{max-width:100%}</style>'
+            f'</head><body><h1>Contact-force statistics</h1><p>Analysis windows: {spans}; 20 Hz low-pass.</p>'
+            f'<table><tr>{head}</tr>{body}</table>{images}</body></html>')

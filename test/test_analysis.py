@@ -1,0 +1,66 @@
+"""``catenary-sim analyze`` on recorded runs."""
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+from rosbags.rosbag2 import StoragePlugin, Writer
+
+from catenary_sim import messages as m
+from catenary_sim.analysis import AnalysisError, load_recording, pantograph_report
+from catenary_sim.cli import main
+from catenary_sim.runner import run_in_process
+from catenary_sim.simulation import RunSettings
+
+
+@pytest.fixture(scope='module')
+def recorded(scenarios, tmp_path_factory):
+    scenario = scenarios['seed_tgv']
+    settings = RunSettings.from_scenario(scenario, pantographs=2, spacing=40.0)
+    return run_in_process(scenario, settings, tmp_path_factory.mktemp('bags') / 'two')
+
+
+def test_analysis_equals_the_runs_summary(recorded):
+    # The same series through the same functions: equal to the last bit (JSON floats round-trip exactly).
+    recording = load_recording(recorded.directory)
+    report = pantograph_report(recording, recording.scenario.line.analysis_window)
+    summary = json.loads((recorded.directory / 'summary.json').read_text())
+    for analysed, summarised in zip(report, summary['pantographs']):
+        assert {k: v for k, v in analysed.items() if k != 'spans'} == summarised
+
+
+def test_per_span_statistics_cover_the_window(recorded):
+    recording = load_recording(recorded.directory)
+    report = pantograph_report(recording, recording.scenario.line.analysis_window)
+    assert [s['span'] for s in report[0]['spans']] == [3]  # seed_tgv analyses its central span
+    assert report[0]['spans'][0]['mean_N'] == pytest.approx(report[0]['mean_N'], rel=1e-12)
+
+
+def test_analyze_command_writes_table_json_csv_and_a_self_contained_report(recorded, tmp_path, capsys):
+    report = tmp_path / 'report.html'
+    assert main(['analyze', str(recorded.directory), '--json', str(tmp_path / 'a.json'), '--csv', str(tmp_path),
+                 '--report', str(report)]) == 0
+    printed = capsys.readouterr().out
+    assert 'Fm [N]' in printed and len([line for line in printed.splitlines() if ' two ' in f' {line} ']) == 2
+    page = report.read_text()
+    assert page.count('data:image/png;base64,') == 2 and '<table>' in page
+    with (tmp_path / 'two-pantograph_1.csv').open() as handle:
+        rows = list(csv.reader(handle))
+    assert rows[0] == ['time_s', 'position_m', 'contact_force_N', 'wire_height_m', 'head_height_m']
+    assert len(rows) - 1 == json.loads((recorded.directory / 'summary.json').read_text())['exchange_steps']
+
+
+def test_a_bag_without_the_projects_topics_lists_what_it_has(tmp_path):
+    with Writer(tmp_path / 'other', version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        connection = writer.add_connection('/clock', m.CLOCK, typestore=m.typestore())
+        writer.write(connection, 0, m.typestore().serialize_cdr(m.message_class(m.CLOCK)(clock=m.stamp(0)),
+                                                                 m.CLOCK))
+    with pytest.raises(AnalysisError, match='no /pantograph_0/uplift, /pantograph_0/contact_force; the bag has: '
+                                            '/clock'):
+        load_recording(tmp_path / 'other')
+
+
+def test_not_a_bag_is_reported_without_a_traceback(tmp_path):
+    with pytest.raises(SystemExit, match='not a rosbag2 directory'):
+        main(['analyze', str(tmp_path)])
