@@ -29,6 +29,7 @@ setup(
         'matplotlib>=3.7,<4',
         'rosbags>=0.11,<0.12',
         'cyclonedds>=0.10.5,<12',
+        'mcap>=1.1,<2',
     ],
     extras_require={'test': ['pytest>=7.4,<10']},
     zip_safe=False,

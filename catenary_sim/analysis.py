@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from catenary_sim.config import Scenario, parse_scenario
-from catenary_sim.recording import SCENARIO_KEY, SETTINGS_KEY, SeriesCollector, bag_topics, read_bag
+from catenary_sim.recording import SCENARIO_KEY, SETTINGS_KEY, SeriesCollector, bag_topics, read_bag, scan_mcap
 from catenary_sim.statistics import ForceSeries, contact_statistics
 
 REQUIRED_TOPICS = ('/pantograph_0/uplift', '/pantograph_0/contact_force')
@@ -32,6 +32,8 @@ class Recording:
     collector: SeriesCollector
     scenario: Scenario | None
     exchange_step: float
+    truncated: str | None = None
+    """What is missing, for a bag that was not closed (None for a complete one)."""
 
     @property
     def name(self) -> str:
@@ -41,20 +43,38 @@ class Recording:
         return self.collector.series(index, self.exchange_step)
 
 
-def load_recording(path: Path, exchange_step: float | None = None) -> Recording:
-    """Read a bag directory; refuse with the topics it has if the project's are missing."""
+def load_recording(path: Path) -> Recording:
+    """Read a bag directory; refuse with the topics it has if the project's are missing. A bag that was
+    never closed (no metadata.yaml: its process was killed) is read as far as its .mcap is intact."""
     path = Path(path)
+    if not path.is_dir():
+        raise AnalysisError(f'{path}: not a rosbag2 directory')
     if not (path / 'metadata.yaml').is_file():
-        raise AnalysisError(f'{path}: not a rosbag2 directory (no metadata.yaml)')
+        return _load_truncated(path)
     topics = bag_topics(path)
     missing = [t for t in REQUIRED_TOPICS if t not in topics]
     if missing:
         raise AnalysisError(f'{path}: no {", ".join(missing)}; the bag has: {", ".join(sorted(topics)) or "nothing"}')
     collector, custom = read_bag(path)
     scenario = parse_scenario(custom[SCENARIO_KEY], f'{path} (scenario)') if SCENARIO_KEY in custom else None
-    if exchange_step is None:
-        exchange_step = json.loads(custom[SETTINGS_KEY])['exchange_step'] if SETTINGS_KEY in custom else 1e-3
+    exchange_step = json.loads(custom[SETTINGS_KEY])['exchange_step'] if SETTINGS_KEY in custom else \
+        collector.exchange_step or 1e-3
     return Recording(path, collector, scenario, exchange_step)
+
+
+def _load_truncated(path: Path) -> Recording:
+    files = sorted(path.glob('*.mcap'))
+    if not files:
+        raise AnalysisError(f'{path}: not a rosbag2 directory (no metadata.yaml and no .mcap file)')
+    collector, problem = scan_mcap(files[0])
+    if not collector.forces or collector.exchange_step is None:
+        raise AnalysisError(f'{path}: the bag was not closed and holds no complete step ({problem}); its '
+                            'writer flushes about 1 MiB at a time')
+    steps = collector.last_step + 1
+    note = (f'not closed (no metadata.yaml, no MCAP summary): {steps} steps readable up to '
+            f't = {collector.last_stamp * 1e-9:.3f} s; {problem or "the file ends there"}; the scenario and '
+            'settings (kept in the summary section) are missing')
+    return Recording(path, collector, None, collector.exchange_step, note)
 
 
 def window_of(recording: Recording, window: tuple[float, float] | None) -> tuple[float, float]:

@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 import yaml
+from mcap import records as mcap_records
+from mcap.stream_reader import StreamReader
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import StoragePlugin, Writer
 
@@ -44,6 +46,7 @@ class SeriesCollector:
         self.forces: dict[int, dict[int, tuple[float, float]]] = defaultdict(dict)
         """pantograph → step → (contact force, head height)"""
         self.supports: dict[int, np.ndarray] = {}
+        self.last_step, self.last_stamp = 0, 0
         self.support_positions = np.zeros(0)
 
     def add(self, topic: str, message: Any) -> None:
@@ -51,6 +54,8 @@ class SeriesCollector:
         match = _PANTOGRAPH_TOPIC.match(topic)
         if match and match.group(2) == 'uplift':
             self.wire[int(match.group(1))][message.step] = (message.position, message.height)
+            if message.step > self.last_step:
+                self.last_step, self.last_stamp = message.step, m.time_ns(message.header.stamp)
         elif match:
             self.forces[int(match.group(1))][message.step] = (message.force, message.head_height)
         elif topic == '/catenary/supports':
@@ -60,6 +65,11 @@ class SeriesCollector:
     @property
     def pantographs(self) -> list[int]:
         return sorted(self.forces)
+
+    @property
+    def exchange_step(self) -> float | None:
+        """Δtₓ (s) from the stamps (t_k = k·Δtₓ), None before step 1."""
+        return self.last_stamp * 1e-9 / self.last_step if self.last_step else None
 
     def series(self, index: int, exchange_step: float) -> ForceSeries:
         """Pantograph ``index``'s series over the steps it answered (time in s from the step index)."""
@@ -145,13 +155,59 @@ def bag_topics(directory: Path) -> dict[str, int]:
             for entry in metadata['rosbag2_bagfile_information']['topics_with_message_count']}
 
 
+def _wanted(topic: str) -> bool:
+    return bool(_PANTOGRAPH_TOPIC.match(topic)) or topic == '/catenary/supports'
+
+
 def read_bag(directory: Path) -> tuple[SeriesCollector, dict[str, str]]:
-    """The series of a recorded run and its custom data (scenario text, settings)."""
+    """The series of a recorded run and its custom data (scenario text, settings).
+
+    A bag that was not closed (its process killed) has no metadata.yaml and its .mcap no summary: it is
+    then read record by record (``scan_mcap``) up to where it breaks off.
+    """
+    directory = Path(directory)
+    if not (directory / 'metadata.yaml').is_file():
+        files = sorted(directory.glob('*.mcap'))
+        if not files:
+            raise FileNotFoundError(f'{directory}: neither metadata.yaml nor an .mcap file')
+        collector, _ = scan_mcap(files[0])
+        return collector, {}
     collector = SeriesCollector()
-    with AnyReader([Path(directory)], default_typestore=m.typestore()) as reader:
-        wanted = [c for c in reader.connections
-                  if _PANTOGRAPH_TOPIC.match(c.topic) or c.topic == '/catenary/supports']
+    with AnyReader([directory], default_typestore=m.typestore()) as reader:
+        wanted = [c for c in reader.connections if _wanted(c.topic)]
         for connection, _, raw in reader.messages(connections=wanted):
             collector.add(connection.topic, reader.deserialize(raw, connection.msgtype))
-    metadata = yaml.safe_load((Path(directory) / 'metadata.yaml').read_text(encoding='utf-8'))
+    metadata = yaml.safe_load((directory / 'metadata.yaml').read_text(encoding='utf-8'))
     return collector, dict(metadata['rosbag2_bagfile_information'].get('custom_data') or {})
+
+
+def scan_mcap(path: Path) -> tuple[SeriesCollector, str | None]:
+    """Read an MCAP file linearly (the ``mcap`` stream reader), keeping every message up to the first
+    broken record; returns the series and, if it broke off, what happened (else None).
+
+    The writer flushes its data in chunks of about 1 MiB, so a file cut short by a crash holds every
+    message of its complete chunks; those of the chunk being filled are lost.
+    """
+    collector = SeriesCollector()
+    schemas: dict[int, str] = {}
+    channels: dict[int, tuple[str, int]] = {}
+    store = m.typestore()
+    problem = None
+    with open(path, 'rb') as stream:
+        try:
+            for record in StreamReader(stream, validate_crcs=True).records:
+                if isinstance(record, mcap_records.Schema):
+                    schemas[record.id] = record.name
+                elif isinstance(record, mcap_records.Channel):
+                    channels[record.id] = (record.topic, record.schema_id)
+                elif isinstance(record, mcap_records.Message):
+                    topic, schema = channels[record.channel_id]
+                    if _wanted(topic):
+                        collector.add(topic, store.deserialize_cdr(record.data, schemas[schema]))
+                elif isinstance(record, mcap_records.Footer):
+                    break
+        except Exception as error:  # any broken record ends the readable part
+            problem = f'{path.name} breaks off after byte {stream.tell()} ({type(error).__name__}: {error})'
+    if problem is None and not collector.forces:
+        problem = f'{path.name}: no contact-force messages'
+    return collector, problem

@@ -64,3 +64,27 @@ def test_a_bag_without_the_projects_topics_lists_what_it_has(tmp_path):
 def test_not_a_bag_is_reported_without_a_traceback(tmp_path):
     with pytest.raises(SystemExit, match='not a rosbag2 directory'):
         main(['analyze', str(tmp_path)])
+
+
+@pytest.mark.parametrize('fraction', [0.1, 0.85, 0.95, 0.9999])
+def test_a_bag_cut_short_is_reported_and_its_complete_part_analysed(recorded, tmp_path, fraction, capsys):
+    # A killed writer leaves no metadata.yaml and an .mcap without summary: cut a closed one at several
+    # points. Whatever is readable is analysed; what is missing is said; never a traceback.
+    cut = tmp_path / 'cut'
+    cut.mkdir()
+    source = next(recorded.directory.glob('*.mcap'))
+    data = source.read_bytes()
+    (cut / source.name).write_bytes(data[:int(len(data) * fraction)])
+    window = ['--window', '126', '140']
+    if fraction < 0.5:  # inside the first 1 MiB chunk: nothing complete
+        with pytest.raises(SystemExit, match='holds no complete step'):
+            main(['analyze', str(cut), *window])
+        return
+    assert main(['analyze', str(cut), *window]) == 0
+    printed = capsys.readouterr().out
+    assert 'not closed (no metadata.yaml, no MCAP summary)' in printed and 'steps readable' in printed
+    recording = load_recording(cut)
+    full = load_recording(recorded.directory)
+    steps = len(recording.series(0).force)
+    assert 0 < steps <= len(full.series(0).force)
+    assert (recording.series(0).force == full.series(0).force[:steps]).all()

@@ -45,6 +45,9 @@ def run(args: argparse.Namespace) -> int:
         results = {r.name: pantograph_report(r, windows[r.name]) for r in recordings}
     except AnalysisError as problem:
         raise SystemExit(f'catenary-sim analyze: {problem}') from None
+    for recording in recordings:
+        if recording.truncated:
+            print(f'{recording.name}: {recording.truncated}')
     rows = _table(results)
     widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
     for row in rows:
