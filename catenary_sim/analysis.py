@@ -6,6 +6,7 @@ functions as the run's summary, so they agree with it exactly.
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,6 +16,7 @@ import numpy as np
 
 from catenary_sim.config import Scenario, parse_scenario
 from catenary_sim.recording import SCENARIO_KEY, SETTINGS_KEY, SeriesCollector, bag_topics, read_bag, scan_mcap
+from catenary_sim.simulation import RunSettings, make_pantographs
 from catenary_sim.statistics import ForceSeries, contact_statistics
 
 REQUIRED_TOPICS = ('/pantograph_0/uplift', '/pantograph_0/contact_force')
@@ -34,6 +36,8 @@ class Recording:
     exchange_step: float
     truncated: str | None = None
     """What is missing, for a bag that was not closed (None for a complete one)."""
+    settings: RunSettings | None = None
+    """The run's settings, if the bag carries them."""
 
     @property
     def name(self) -> str:
@@ -59,7 +63,8 @@ def load_recording(path: Path) -> Recording:
     scenario = parse_scenario(custom[SCENARIO_KEY], f'{path} (scenario)') if SCENARIO_KEY in custom else None
     exchange_step = json.loads(custom[SETTINGS_KEY])['exchange_step'] if SETTINGS_KEY in custom else \
         collector.exchange_step or 1e-3
-    return Recording(path, collector, scenario, exchange_step)
+    settings = RunSettings(**json.loads(custom[SETTINGS_KEY])) if SETTINGS_KEY in custom else None
+    return Recording(path, collector, scenario, exchange_step, settings=settings)
 
 
 def _load_truncated(path: Path) -> Recording:
@@ -107,3 +112,25 @@ def series_table(recording: Recording, index: int) -> dict[str, np.ndarray]:
     series = recording.series(index)
     return {'time_s': series.time, 'position_m': series.position, 'contact_force_N': series.force,
             'wire_height_m': series.wire_height, 'head_height_m': series.head_height}
+
+
+def replay(recording: Recording, index: int, scenario: Scenario | None = None, stepper: str | None = None
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """Drive a pantograph model open loop with pantograph ``index``'s recorded wire (height and velocity
+    under it, step by step); returns (replayed forces, recorded forces), N. The model is the recording's own
+    unless ``scenario`` (its pantograph block) or ``stepper`` say otherwise: a regression check for models.
+
+    Open loop: the replayed forces do not act back on the wire, so only the recording's own model can be
+    expected to reproduce its forces (it does, exactly).
+    """
+    if recording.settings is None or (recording.scenario is None and scenario is None):
+        raise AnalysisError(f'{recording.path}: the bag carries no run settings to replay with')
+    model_scenario = scenario or recording.scenario
+    settings = recording.settings if stepper is None else dataclasses.replace(recording.settings, stepper=stepper)
+    pantograph = make_pantographs(model_scenario, dataclasses.replace(settings, pantographs=1, spacing=0.0))[0]
+    series = recording.series(index)
+    forces = np.empty(len(series.force))
+    for k, (height, velocity) in enumerate(zip(series.wire_height, series.wire_velocity)):
+        forces[k] = pantograph.contact_force(float(height), float(velocity)).force
+        pantograph.advance(forces[k])
+    return forces, series.force

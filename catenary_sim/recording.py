@@ -41,8 +41,8 @@ class SeriesCollector:
     position, wire height, contact force and head height, and the uplift at the supports."""
 
     def __init__(self) -> None:
-        self.wire: dict[int, dict[int, tuple[float, float]]] = defaultdict(dict)
-        """pantograph → step → (position, wire height)"""
+        self.wire: dict[int, dict[int, tuple[float, float, float]]] = defaultdict(dict)
+        """pantograph → step → (position, wire height, wire velocity)"""
         self.forces: dict[int, dict[int, tuple[float, float]]] = defaultdict(dict)
         """pantograph → step → (contact force, head height)"""
         self.supports: dict[int, np.ndarray] = {}
@@ -53,7 +53,7 @@ class SeriesCollector:
         """Take one message (any topic; those not needed are ignored)."""
         match = _PANTOGRAPH_TOPIC.match(topic)
         if match and match.group(2) == 'uplift':
-            self.wire[int(match.group(1))][message.step] = (message.position, message.height)
+            self.wire[int(match.group(1))][message.step] = (message.position, message.height, message.velocity)
             if message.step > self.last_step:
                 self.last_step, self.last_stamp = message.step, m.time_ns(message.header.stamp)
         elif match:
@@ -75,12 +75,12 @@ class SeriesCollector:
         """Pantograph ``index``'s series over the steps it answered (time in s from the step index)."""
         forces = self.forces[index]
         steps = np.array(sorted(forces))
-        wire = np.array([self.wire[index][k] for k in steps]).reshape(len(steps), 2)
+        wire = np.array([self.wire[index][k] for k in steps]).reshape(len(steps), 3)
         answers = np.array([forces[k] for k in steps]).reshape(len(steps), 2)
         support_rows = [self.supports.get(int(k), np.full(len(self.support_positions), np.nan)) for k in steps]
         return ForceSeries(
             time=steps * exchange_step, position=wire[:, 0], force=answers[:, 0], wire_height=wire[:, 1],
-            head_height=answers[:, 1], support_positions=self.support_positions,
+            wire_velocity=wire[:, 2], head_height=answers[:, 1], support_positions=self.support_positions,
             support_uplift=np.array(support_rows).reshape(len(steps), len(self.support_positions)))
 
 

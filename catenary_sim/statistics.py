@@ -32,6 +32,8 @@ class ForceSeries:
     """N, contact force (0 while separated)"""
     wire_height: Array
     """m, contact-wire height under the contact point (above its support level)"""
+    wire_velocity: Array
+    """m/s, its vertical velocity"""
     head_height: Array
     """m, pantograph head height (same frame)"""
     support_positions: Array

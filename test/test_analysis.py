@@ -88,3 +88,22 @@ def test_a_bag_cut_short_is_reported_and_its_complete_part_analysed(recorded, tm
     steps = len(recording.series(0).force)
     assert 0 < steps <= len(full.series(0).force)
     assert (recording.series(0).force == full.series(0).force[:steps]).all()
+
+
+def test_replaying_a_runs_own_uplift_reproduces_its_forces_exactly(recorded, capsys):
+    # Open loop with the recording's own model: the same inputs through the same operations, bit for bit.
+    from catenary_sim.analysis import replay
+    recording = load_recording(recorded.directory)
+    for index in (0, 1):
+        replayed, original = replay(recording, index)
+        assert (replayed == original).all()
+    assert main(['replay', str(recorded.directory), '--pantograph', '1']) == 0
+    assert '(identical)' in capsys.readouterr().out
+
+
+def test_replaying_another_pantograph_differs(recorded):
+    # A different model (EN 50318's 2-mass pantograph) under the same wire gives other forces.
+    from catenary_sim.analysis import replay
+    from catenary_sim.config import load_scenario
+    replayed, original = replay(load_recording(recorded.directory), 0, load_scenario('en50318_2002_like'))
+    assert abs(replayed - original).max() > 10.0

@@ -21,6 +21,7 @@ def build_parser() -> argparse.ArgumentParser:
     subparsers = parser.add_subparsers(dest='command', metavar='COMMAND')
     for module in SUBCOMMANDS:
         module.add_parser(subparsers)
+    analyze.add_replay_parser(subparsers)
     return parser
 
 

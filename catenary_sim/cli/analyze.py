@@ -93,3 +93,53 @@ def _report(rows: list[list[str]], figures: list[Path], windows: dict) -> str:
             'table{border-collapse:collapse}tr:nth-child(even){background:#f3f3f3}img{max-width:100%}</style>'
             f'</head><body><h1>Contact-force statistics</h1><p>Analysis windows: {spans}; 20 Hz low-pass.</p>'
             f'<table><tr>{head}</tr>{body}</table>{images}</body></html>')
+
+
+def add_replay_parser(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        'replay', help='drive a pantograph model open loop with the wire recorded in a bag, compare forces',
+        description='Feed a recorded run\'s wire (height and velocity under a pantograph, step by step) to a '
+                    'pantograph model open loop and compare the forces it gives with the recorded ones: a '
+                    'regression check for models. By default the recording\'s own model, which must reproduce '
+                    'its forces exactly; --config takes the pantograph of another scenario.')
+    parser.add_argument('bag', type=Path, metavar='BAG')
+    parser.add_argument('--pantograph', type=int, default=0, metavar='I', help='which pantograph (default 0)')
+    parser.add_argument('--config', metavar='CONFIG', help="scenario whose pantograph to replay (default: the bag's)")
+    parser.add_argument('--stepper', help="the pantograph's time integration (default: the recording's)")
+    parser.add_argument('--plot', type=Path, metavar='OUT.png', help='overlay of recorded and replayed forces')
+    parser.set_defaults(run=run_replay)
+
+
+def run_replay(args: argparse.Namespace) -> int:
+    from catenary_sim.analysis import replay
+    from catenary_sim.config import load_scenario
+    from catenary_sim.statistics import low_pass
+
+    try:
+        recording = load_recording(args.bag)
+        replayed, recorded = replay(recording, args.pantograph,
+                                    load_scenario(args.config) if args.config else None, args.stepper)
+    except AnalysisError as problem:
+        raise SystemExit(f'catenary-sim replay: {problem}') from None
+    rate = 1.0 / recording.exchange_step
+    window = window_of(recording, None)
+    inside = (recording.series(args.pantograph).position >= window[0]) & \
+        (recording.series(args.pantograph).position <= window[1])
+    for label, force in (('recorded', recorded), ('replayed', replayed)):
+        filtered = low_pass(force, rate)[inside]
+        print(f'{label:>9}: Fm {filtered.mean():8.3f} N, sigma {filtered.std():8.3f} N, max {filtered.max():8.3f} N')
+    difference = abs(replayed - recorded)
+    print(f'largest difference {difference.max():.6g} N over {len(recorded)} steps'
+          + (' (identical)' if difference.max() == 0 else ''))
+    if args.plot:
+        import matplotlib.pyplot as plt
+        from catenary_sim.plots import save_figure
+
+        figure, axis = plt.subplots(figsize=(10, 4))
+        position = recording.series(args.pantograph).position
+        axis.plot(position, recorded, lw=1.2, label='recorded')
+        axis.plot(position, replayed, lw=0.8, label='replayed')
+        axis.set(xlabel='position [m]', ylabel='contact force [N]', title=f'replay of {recording.name}')
+        axis.legend()
+        print(f'wrote {save_figure(figure, args.plot)}')
+    return 0
