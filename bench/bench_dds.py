@@ -16,7 +16,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-NODES = [sys.executable, '-m', 'catenary_sim.cli.nodes']
+NODES = [sys.executable, '-m', 'catenary_sim.nodes']
 CASES = (
     ('pantocat 320 km/h, offline', ['--scenario', 'pantocat']),
     ('seed_tgv 250 km/h, offline', ['--scenario', 'seed_tgv']),

@@ -8,11 +8,15 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import signal
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from catenary_sim import __version__
 from catenary_sim.config import Scenario
@@ -87,12 +91,31 @@ def record_run(scenario: Scenario, settings: RunSettings, directory: Path, trans
             stopped, failure = f'{type(error).__name__}: {error}', error
         finally:
             node.timing.stop()
+            held = _hold_signals()   # a second Ctrl-C or SIGTERM must not cut the closing short
         wall = time.perf_counter() - started
         summary = _summary(scenario, settings, side, node, collector, wall, setup, bag.count, stopped)
     (directory / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
+    _release_signals(held)
     if failure is not None:
         raise failure
     return RunResult(directory, summary)
+
+
+_CLOSING_SIGNALS = {signal.SIGINT, signal.SIGTERM}
+
+
+def _hold_signals() -> bool:
+    """Hold SIGINT and SIGTERM until ``_release_signals`` (main thread only; elsewhere nothing is held)."""
+    if threading.current_thread() is not threading.main_thread():
+        return False
+    signal.pthread_sigmask(signal.SIG_BLOCK, _CLOSING_SIGNALS)
+    return True
+
+
+def _release_signals(held: bool) -> None:
+    """Deliver what arrived meanwhile (an interrupt then ends the program, with the bag already closed)."""
+    if held:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, _CLOSING_SIGNALS)
 
 
 def run_in_process(scenario: Scenario, settings: RunSettings, directory: Path,
@@ -128,7 +151,8 @@ def _summary(scenario: Scenario, settings: RunSettings, side: CatenarySide, node
     if isinstance(stepper, ModalStepper):
         modal = {'modes': len(stepper.omega), 'fmax_hz': settings.modal_fmax,
                  'steps_with_slack_droppers': stepper.slack_steps,
-                 'lowest_dropper_tension_N': stepper.lowest_tension}
+                 'lowest_dropper_tension_N': None if stepper.lowest_tension in (None, np.inf)
+                 else stepper.lowest_tension}
     return {
         'complete': complete,
         'stopped_at_step': None if complete else node.step,

@@ -17,9 +17,9 @@ from catenary_sim.runner import run_in_process
 from catenary_sim.simulation import RunSettings
 from catenary_sim.transport.dds import DdsTransport, dds_topic, dds_type_name
 
-NODES = [sys.executable, '-m', 'catenary_sim.cli.nodes']
-BASE = 100 + os.getpid() % 120
-"""DDS domain ids of this test run: BASE + 0 … 9, apart from any other run on the machine."""
+NODES = [sys.executable, '-m', 'catenary_sim.nodes']
+BASE = 20 + os.getpid() % 70
+"""DDS domain ids of this test run: BASE + 0 … 9 (≤ 98: outside the ephemeral port range), apart from other runs."""
 
 
 def _rclpy_imports() -> bool:
@@ -82,8 +82,9 @@ def test_messages_cross_between_participants_on_loopback():
     assert received[0].position == 512.25
 
 
-def _launch(tmp_path, domain: int, arguments: list[str], out: str, transport: str = 'dds'):
-    common = ['--scenario', 'seed_tgv', '--domain', str(domain), '--transport', transport, *arguments]
+def _launch(tmp_path, domain: int, arguments: list[str], out: str, transport: str = 'dds',
+            scenario: str = 'seed_tgv'):
+    common = ['--scenario', scenario, '--domain', str(domain), '--transport', transport, *arguments]
     pantographs = int(arguments[arguments.index('--pantographs') + 1]) if '--pantographs' in arguments else 1
     environment = {**os.environ, 'PYTHONUNBUFFERED': '1'}
     peers = [subprocess.Popen(NODES + ['pantograph', *common, '--index', str(i)], env=environment,
@@ -115,11 +116,13 @@ def test_processes_over_dds_equal_the_in_process_run_bit_for_bit(scenarios, tmp_
 
 @pytest.mark.parametrize('transport', TRANSPORTS)
 def test_a_killed_pantograph_stops_the_catenary_with_a_named_fault(tmp_path, transport):
-    catenary, peers = _launch(tmp_path, BASE + 6, ['--timeout', '2'], 'killed', transport)
+    # PantoCat: a run of several seconds, so the kill (1 s after the bag opens) lands in the middle of it
+    catenary, peers = _launch(tmp_path, BASE + 6, ['--timeout', '2'], 'killed', transport, 'pantocat')
     deadline = time.monotonic() + 60
     while not (tmp_path / 'killed').exists() and time.monotonic() < deadline:
         time.sleep(0.05)
-    time.sleep(0.5)
+    time.sleep(1.0)
+    assert catenary.poll() is None and peers[0].poll() is None  # still running: the kill is mid-run
     peers[0].send_signal(signal.SIGKILL)
     killed_at = time.monotonic()
     _, error = catenary.communicate(timeout=60)
@@ -210,18 +213,19 @@ def test_stale_early_and_duplicate_messages_over_dds_are_dropped(scenarios, tmp_
 
 
 def test_launch_command_and_ctrl_c(tmp_path):
-    # catenary-sim launch starts the node processes over DDS; an interrupt stops all of them and the
-    # catenary node leaves a closed bag with a summary saying it was interrupted.
+    # catenary-sim launch starts the node processes over DDS; a terminal's Ctrl-C (SIGINT to the whole
+    # process group) stops all of them, the catenary node leaving a closed bag and a summary saying so.
     out = tmp_path / 'launched'
     launcher = subprocess.Popen([sys.executable, '-m', 'catenary_sim', 'launch', 'pantocat', '--domain', str(BASE + 9),
-                                 '--out', str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                                 '--out', str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                start_new_session=True)
     deadline = time.monotonic() + 60
     while not out.exists() and time.monotonic() < deadline:
         time.sleep(0.05)
     time.sleep(1.0)
-    launcher.send_signal(signal.SIGINT)
+    os.killpg(launcher.pid, signal.SIGINT)
     stdout, _ = launcher.communicate(timeout=60)
-    assert launcher.returncode != 0 and 'INCOMPLETE' in stdout
+    assert launcher.returncode == 130 and 'INCOMPLETE' in stdout
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['complete'] is False and 'interrupted' in summary['reason']
     read_bag(out)  # closed and readable

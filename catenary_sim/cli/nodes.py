@@ -13,6 +13,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -29,6 +30,14 @@ DEFAULT_STARTUP_TIMEOUT = 30.0
 """s to wait for every expected peer before the first step."""
 
 
+def domain_id(text: str) -> int:
+    """A DDS domain id: 0 to 232 (Cyclone's port mapping ends there)."""
+    value = int(text)
+    if not 0 <= value <= 232:
+        raise argparse.ArgumentTypeError(f'got {value}; a DDS domain id is 0 to 232')
+    return value
+
+
 def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--scenario', default=DEFAULT_SCENARIO, help='scenario file or shipped name')
     parser.add_argument('--speed', type=float, metavar='KMH', help="train speed in km/h (default: the scenario's)")
@@ -36,8 +45,8 @@ def _common(parser: argparse.ArgumentParser) -> None:
                                                                      "scenario's)")
     parser.add_argument('--spacing', type=float, metavar='M', help='distance between pantographs, m')
     add_run_options(parser)
-    parser.add_argument('--domain', type=int, default=int(os.environ.get('ROS_DOMAIN_ID', '0')),
-                        help='DDS domain id (default: ROS_DOMAIN_ID or 0)')
+    parser.add_argument('--domain', type=domain_id, default=int(os.environ.get('ROS_DOMAIN_ID', '0')),
+                        help='DDS domain id, 0-232 (default: ROS_DOMAIN_ID or 0); one run per domain')
     parser.add_argument('--dds-config', type=Path, metavar='XML',
                         help='Cyclone DDS configuration file (default: CYCLONEDDS_URI if set, else the shipped '
                              'loopback-only configuration)')
@@ -67,7 +76,9 @@ def _pantograph_parser() -> argparse.ArgumentParser:
 
 
 def _rclpy_available() -> bool:
+    """rclpy and the built interface package both import (a sourced ROS 2 workspace)."""
     try:
+        import catenary_msgs  # noqa: F401
         import rclpy  # noqa: F401
     except ImportError:
         return False
@@ -104,16 +115,16 @@ def _transport(args: argparse.Namespace, argv: list[str], node_name: str) -> Any
     return transport
 
 
-def _guarded(run: Callable[[], int]) -> int:
+def _guarded(run: Callable[[], int], name: str) -> int:
     """Run a node's body: bad input and faults in one line (exit 2), interruption exit 130."""
     interrupt_on_sigterm()
     try:
         return run()
-    except (*USER_ERRORS, PeerSilent, TimeoutError, ValueError) as error:
-        print(f'{Path(sys.argv[0]).name}: {error}', file=sys.stderr)
+    except (*USER_ERRORS, PeerSilent, TimeoutError, ValueError, OSError) as error:
+        print(f'{name}: {error}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f'{Path(sys.argv[0]).name}: interrupted', file=sys.stderr)
+        print(f'{name}: interrupted', file=sys.stderr)
         return 130
 
 
@@ -137,7 +148,7 @@ def catenary_node_main(argv: Sequence[str] | None = None) -> int:
         print(f'wrote {result.directory} (rosbag2 + summary.json)')
         return 0 if result.summary['complete'] else 130
 
-    return _guarded(run)
+    return _guarded(run, 'catenary_node')
 
 
 def pantograph_node_main(argv: Sequence[str] | None = None) -> int:
@@ -155,7 +166,7 @@ def pantograph_node_main(argv: Sequence[str] | None = None) -> int:
         print(f'pantograph_{args.index}: answered {node.expected_step} steps; dropped {node.counts}')
         return 0
 
-    return _guarded(run)
+    return _guarded(run, 'pantograph_node')
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -169,7 +180,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument('--pantographs', type=int, metavar='N')
     parser.add_argument('--spacing', type=float, metavar='M')
     add_run_options(parser)
-    parser.add_argument('--domain', type=int, default=int(os.environ.get('ROS_DOMAIN_ID', '0')))
+    parser.add_argument('--domain', type=domain_id, default=int(os.environ.get('ROS_DOMAIN_ID', '0')),
+                        help='DDS domain id, 0-232; one run per domain')
     parser.add_argument('--dds-config', type=Path, metavar='XML', help='Cyclone DDS configuration file')
     parser.add_argument('--timeout', type=float, default=DEFAULT_TIMEOUT, metavar='S')
     parser.add_argument('--out', type=Path, metavar='DIR')
@@ -189,21 +201,33 @@ def node_arguments(args: argparse.Namespace) -> list[str]:
     return flags
 
 
+GRACE = 10.0
+"""s the nodes get to finish (the catenary closing its bag) after an interrupt, before SIGTERM."""
+
+
+def _exit_status(code: int) -> int:
+    """A child's exit status, a death by signal N as the shell's 128 + N."""
+    return 128 - code if code < 0 else code
+
+
 def launch(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.config)
     settings = settings_from_args(scenario, args)
     directory = args.out or default_directory(scenario.name, settings)
+    if Path(directory).exists():
+        raise FileExistsError(f'--out: {directory} exists; a run writes a new directory')
     common = node_arguments(args)
-    python = [sys.executable, '-m', 'catenary_sim.cli.nodes']
+    python = [sys.executable, '-m', 'catenary_sim.nodes']
     processes = [subprocess.Popen(python + ['pantograph', *common, '--index', str(i)])
                  for i in range(settings.pantographs)]
     processes.insert(0, subprocess.Popen(python + ['catenary', *common, '--out', str(directory)]))
     try:
-        codes = [p.wait() for p in processes]
-    except KeyboardInterrupt:
-        for p in processes:
-            p.send_signal(signal.SIGTERM)
-        codes = [p.wait() for p in processes]
+        while processes[0].poll() is None:          # the catenary decides when the run is over
+            time.sleep(0.1)
+        _wait_all(processes[1:], args.timeout + 5)
+    except KeyboardInterrupt:                       # a terminal's Ctrl-C reaches the nodes too
+        _wait_all(processes, GRACE)
+    codes = [_exit_status(p.wait()) for p in processes]
     summary_file = Path(directory) / 'summary.json'
     if summary_file.is_file():
         summary = json.loads(summary_file.read_text())
@@ -212,6 +236,16 @@ def launch(args: argparse.Namespace) -> int:
     return max(codes)
 
 
-if __name__ == '__main__':
-    role, rest = sys.argv[1], sys.argv[2:]
-    sys.exit({'catenary': catenary_node_main, 'pantograph': pantograph_node_main}[role](rest))
+def _wait_all(processes: list[subprocess.Popen], grace: float) -> None:
+    """Give the processes ``grace`` s to end by themselves, then SIGTERM (and wait) those still running."""
+    deadline = time.monotonic() + grace
+    while any(p.poll() is None for p in processes) and time.monotonic() < deadline:
+        try:
+            time.sleep(0.1)
+        except KeyboardInterrupt:
+            break
+    for p in processes:
+        if p.poll() is None:
+            p.send_signal(signal.SIGTERM)
+    for p in processes:
+        p.wait()

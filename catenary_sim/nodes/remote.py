@@ -76,7 +76,9 @@ def serve_pantograph(scenario: Scenario, settings: RunSettings, index: int, tran
     while node.expected_step < steps:
         if transport.spin_once(timeout=0.05) > 0:
             heard = time.monotonic()
-        elif time.monotonic() - heard > timeout:
-            raise PeerSilent(f'the catenary node is silent for {timeout:g} s; pantograph_{index} waited for step '
+        # before step 0 the catenary may still be waiting for other pantographs: the start-up timeout holds
+        elif time.monotonic() - heard > (timeout if node.expected_step else startup_timeout):
+            raise PeerSilent(f'the catenary node is silent; pantograph_{index} waited for step '
                              f'{node.expected_step}')
+    transport.flush()
     return node

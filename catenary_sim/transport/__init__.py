@@ -54,3 +54,6 @@ class NetworkTransport(Transport, Protocol):
 
     def announce(self, node_name: str, namespace: str = '/') -> None:
         """Make the node known to ROS 2 tools."""
+
+    def flush(self, timeout: float = 1.0) -> None:
+        """Wait until what was published has been acknowledged."""

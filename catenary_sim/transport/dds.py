@@ -218,7 +218,14 @@ class DdsTransport:
         info = m.message_class(DISCOVERY)(gid=gid(self.participant), node_entities_info_seq=[node])
         self._discovery.write(self.types.to_dds(info, DISCOVERY))
 
+    def flush(self, timeout: float = 1.0) -> None:
+        """Wait until what was published has been acknowledged (reliable QoS), before exiting."""
+        for writer in self._writers.values():
+            writer.wait_for_acks(duration(seconds=timeout))
+
     def close(self) -> None:
+        self._waitset = None  # type: ignore[assignment]
+        self._discovery = None
         self._readers.clear()
         self._writers.clear()
         self._topics.clear()

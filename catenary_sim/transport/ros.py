@@ -15,6 +15,10 @@ from catenary_sim.transport import Callback, Publish, wait_until
 from catenary_sim.transport.dds import DEPTH
 
 
+ROS_BUILTIN_PARAMETERS = {'use_sim_time', 'start_type_description_service'}
+"""Parameters every rclpy node declares itself (not ours to read)."""
+
+
 def ros_class(msgtype: str) -> type:
     """The generated Python class of a ROS 2 message type, e.g. catenary_msgs.msg.Uplift."""
     package, kind, name = msgtype.split('/')
@@ -42,13 +46,13 @@ class RclpyTransport:
     def parameters(self) -> dict[str, Any]:
         """The node's parameters given with --ros-args -p / --params-file, by name."""
         return {name: parameter.value for name, parameter in self.node.get_parameters_by_prefix('').items()
-                if name != 'use_sim_time'}
+                if name not in ROS_BUILTIN_PARAMETERS and not name.startswith('qos_overrides.')}
 
     def publisher(self, topic: str, msgtype: str) -> Publish:
         publisher = self.node.create_publisher(ros_class(msgtype), topic, self._qos)
         self._publishers[topic] = publisher
         store = m.typestore()
-        return lambda message: publisher.publish(store.serialize_cdr(message, msgtype))
+        return lambda message: publisher.publish(bytes(store.serialize_cdr(message, msgtype)))
 
     def subscribe(self, topic: str, msgtype: str, callback: Callback) -> None:
         store = m.typestore()
@@ -81,6 +85,11 @@ class RclpyTransport:
 
     def announce(self, node_name: str, namespace: str = '/') -> None:
         """Nothing to do: rclpy announces its nodes to the graph itself."""
+
+    def flush(self, timeout: float = 1.0) -> None:
+        """Wait until what was published has been acknowledged (reliable QoS), before exiting."""
+        for publisher in self._publishers.values():
+            publisher.wait_for_all_acked(self._rclpy.duration.Duration(seconds=timeout))
 
     def close(self) -> None:
         self.node.destroy_node()
