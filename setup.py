@@ -31,7 +31,7 @@ setup(
         'cyclonedds>=0.10.5,<12',
         'mcap>=1.1,<2',
     ],
-    extras_require={'test': ['pytest>=7.4,<10']},
+    extras_require={'test': ['pytest>=7.4,<10', 'pyarrow>=14,<25'], 'parquet': ['pyarrow>=14,<25']},
     zip_safe=False,
     entry_points={
         'console_scripts': [

@@ -107,3 +107,12 @@ def test_replaying_another_pantograph_differs(recorded):
     from catenary_sim.config import load_scenario
     replayed, original = replay(load_recording(recorded.directory), 0, load_scenario('en50318_2002_like'))
     assert abs(replayed - original).max() > 10.0
+
+
+def test_parquet_export_holds_the_series(recorded, tmp_path):
+    pyarrow_parquet = pytest.importorskip('pyarrow.parquet', reason='pyarrow is not installed')
+    assert main(['analyze', str(recorded.directory), '--parquet', str(tmp_path)]) == 0
+    table = pyarrow_parquet.read_table(tmp_path / 'two-pantograph_0.parquet')
+    assert table.column_names == ['time_s', 'position_m', 'contact_force_N', 'wire_height_m', 'head_height_m']
+    series = load_recording(recorded.directory).series(0)
+    assert (table.column('contact_force_N').to_numpy() == series.force).all()

@@ -229,3 +229,38 @@ def test_launch_command_and_ctrl_c(tmp_path):
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['complete'] is False and 'interrupted' in summary['reason']
     read_bag(out)  # closed and readable
+
+
+def test_play_gives_back_the_recorded_messages_with_their_timing(scenarios, tmp_path):
+    # play → receive over DDS: every message of the played topics, in order, with the same bytes, and
+    # spaced as recorded: each arrival within 0.15 s of its recorded offset (a loaded 2-core machine's
+    # scheduling; the recorded run spans about 0.25 s).
+    from rosbags.highlevel import AnyReader
+    scenario = scenarios['seed_tgv']
+    bag = run_in_process(scenario, RunSettings.from_scenario(scenario, end=80.0), tmp_path / 'bag').directory
+    topics = ['/pantograph_0/uplift', '/pantograph_0/contact_force']
+    types = {topics[0]: m.UPLIFT, topics[1]: m.CONTACT_FORCE}
+    receiver = DdsTransport(domain_id=BASE + 5)
+    received = []
+    for topic in topics:
+        receiver.subscribe(topic, types[topic],
+                           lambda message, topic=topic: received.append((topic, message, time.perf_counter())))
+    player = subprocess.Popen([sys.executable, '-m', 'catenary_sim', 'play', str(bag), '--topics', *topics,
+                               '--domain', str(BASE + 5), '--wait', '20'], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True)
+    with AnyReader([bag], default_typestore=m.typestore()) as reader:
+        recorded = [(c.topic, bytes(raw), stamp) for c, stamp, raw in
+                    reader.messages(connections=[c for c in reader.connections if c.topic in topics])]
+    deadline = time.monotonic() + 60
+    while len(received) < len(recorded) and time.monotonic() < deadline:
+        receiver.spin_once(0.01)
+    assert player.wait(timeout=30) == 0, player.communicate()[1]
+    assert len(received) == len(recorded)
+    store = m.typestore()
+    for topic in topics:
+        sent = [raw for t, raw, _ in recorded if t == topic]
+        got = [bytes(store.serialize_cdr(message, types[topic])) for t, message, _ in received if t == topic]
+        assert got == sent
+    offsets = np.array([stamp for _, _, stamp in recorded], dtype=float) * 1e-9
+    arrivals = np.array([arrival for _, _, arrival in received])
+    assert np.abs((arrivals - arrivals[0]) - (np.sort(offsets) - offsets.min())).max() < 0.15

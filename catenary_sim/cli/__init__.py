@@ -6,10 +6,10 @@ import sys
 from collections.abc import Sequence
 
 from catenary_sim import __version__
-from catenary_sim.cli import analytic, analyze, figures, modal, nodes, run, statics, validate
+from catenary_sim.cli import analytic, analyze, figures, modal, nodes, play, run, statics, validate
 from catenary_sim.cli.errors import USER_ERRORS
 
-SUBCOMMANDS = (run, nodes, analyze, validate, figures, statics, modal, analytic)
+SUBCOMMANDS = (run, nodes, analyze, play, validate, figures, statics, modal, analytic)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -26,6 +26,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument('--plots', type=Path, metavar='DIR', help='write the figures as PNG there')
     parser.add_argument('--report', type=Path, metavar='HTML', help='write a self-contained HTML report')
     parser.add_argument('--csv', type=Path, metavar='DIR', help='write each pantograph\'s series as CSV there')
+    parser.add_argument('--parquet', type=Path, metavar='DIR',
+                        help='write each pantograph\'s series as Parquet there (needs pyarrow: '
+                             'pip install catenary_sim[parquet])')
     parser.set_defaults(run=run)
 
 
@@ -66,6 +69,19 @@ def run(args: argparse.Namespace) -> int:
                     writer = csv.writer(handle)
                     writer.writerow(table)
                     writer.writerows(zip(*(values.tolist() for values in table.values())))
+                print(f'wrote {path}')
+    if args.parquet:
+        try:
+            import pyarrow
+            import pyarrow.parquet
+        except ImportError:
+            raise SystemExit('catenary-sim analyze: --parquet needs pyarrow: pip install '
+                             "'catenary_sim[parquet]'") from None
+        args.parquet.mkdir(parents=True, exist_ok=True)
+        for recording in recordings:
+            for index in recording.collector.pantographs:
+                path = args.parquet / f'{recording.name}-pantograph_{index}.parquet'
+                pyarrow.parquet.write_table(pyarrow.table(series_table(recording, index)), path)
                 print(f'wrote {path}')
     figures = []
     if args.plots or args.report:

@@ -7,4 +7,4 @@ from catenary_sim.simulation import RunError
 from catenary_sim.steppers import StepError
 
 USER_ERRORS = (ConfigError, FormFindingError, RunError, StepError, LockstepStalled, RecordingError,
-               FileExistsError)
+               FileExistsError, TimeoutError)

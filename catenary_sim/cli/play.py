@@ -1,0 +1,63 @@
+"""``catenary-sim play``: republish a recording with its original timing (or as fast as possible), so that
+Foxglove, PlotJuggler, rviz or a controller stack can consume it; over Cyclone DDS (loopback by default) or
+ROS 2."""
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+from rosbags.highlevel import AnyReader
+
+from catenary_sim import messages as m
+from catenary_sim.cli.nodes import domain_id
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        'play', help='republish a recorded bag with its timing (DDS or ROS 2)',
+        description='Publish every message of a rosbag2 directory on its topic, spaced as recorded (the log '
+                    'times), divided by --rate; --rate 0 plays as fast as possible.')
+    parser.add_argument('bag', type=Path, metavar='BAG')
+    parser.add_argument('--rate', type=float, default=1.0, help='playback speed factor (default 1; 0: no waiting)')
+    parser.add_argument('--topics', nargs='+', metavar='TOPIC', help='play only these topics')
+    parser.add_argument('--transport', choices=['dds', 'ros'], default='dds')
+    parser.add_argument('--domain', type=domain_id, default=int(os.environ.get('ROS_DOMAIN_ID', '0')))
+    parser.add_argument('--wait', type=float, default=0.0, metavar='S',
+                        help='first wait up to S seconds for a subscriber on every played topic')
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.rate < 0:
+        raise SystemExit(f'catenary-sim play: --rate: got {args.rate}; expected 0 (as fast as possible) or more')
+    if args.transport == 'ros':
+        from catenary_sim.transport.ros import RclpyTransport
+        transport = RclpyTransport('catenary_sim_player')
+    else:
+        from catenary_sim.transport.dds import DdsTransport
+        transport = DdsTransport(args.domain)
+    count = 0
+    with AnyReader([args.bag], default_typestore=m.typestore()) as reader:
+        connections = [c for c in reader.connections if args.topics is None or c.topic in args.topics]
+        if not connections:
+            raise SystemExit(f'catenary-sim play: none of {args.topics} in {args.bag}; it has: '
+                             f'{", ".join(sorted({c.topic for c in reader.connections}))}')
+        publishers = {c.topic: transport.publisher(c.topic, c.msgtype) for c in connections}
+        if args.wait:
+            transport.wait_for(lambda: all(transport.matched(topic) for topic in publishers), args.wait,
+                               'not every topic has a subscriber')
+        start_wall, start_log = time.perf_counter(), None
+        for connection, stamp, raw in reader.messages(connections=connections):
+            start_log = stamp if start_log is None else start_log
+            if args.rate > 0:
+                due = start_wall + (stamp - start_log) * 1e-9 / args.rate
+                while (left := due - time.perf_counter()) > 0:
+                    time.sleep(min(left, 0.01))
+            publishers[connection.topic](reader.deserialize(raw, connection.msgtype))
+            count += 1
+    transport.flush()
+    transport.close()
+    print(f'played {count} messages on {len(publishers)} topics from {args.bag}')
+    return 0
