@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from catenary_sim.config import Scenario, parse_scenario
+from catenary_sim.nodes.pantograph import Pantograph
 from catenary_sim.recording import SCENARIO_KEY, SETTINGS_KEY, SeriesCollector, bag_topics, read_bag, scan_mcap
 from catenary_sim.simulation import RunSettings, make_pantographs
 from catenary_sim.statistics import ForceSeries, contact_statistics
@@ -114,20 +115,23 @@ def series_table(recording: Recording, index: int) -> dict[str, np.ndarray]:
             'wire_height_m': series.wire_height, 'head_height_m': series.head_height}
 
 
-def replay(recording: Recording, index: int, scenario: Scenario | None = None, stepper: str | None = None
-           ) -> tuple[np.ndarray, np.ndarray]:
-    """Drive a pantograph model open loop with pantograph ``index``'s recorded wire (height and velocity
-    under it, step by step); returns (replayed forces, recorded forces), N. The model is the recording's own
-    unless ``scenario`` (its pantograph block) or ``stepper`` say otherwise: a regression check for models.
+def replay(recording: Recording, index: int, scenario: Scenario | None = None, stepper: str | None = None,
+           pantograph: Pantograph | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Drive a pantograph open loop with pantograph ``index``'s recorded wire (height and velocity under it,
+    step by step); returns (replayed forces, recorded forces), N.
 
-    Open loop: the replayed forces do not act back on the wire, so only the recording's own model can be
-    expected to reproduce its forces (it does, exactly).
+    ``pantograph`` is anything a pantograph node drives (a model, or a relay to a controller); by default the
+    recording's own model, or that of ``scenario`` (its pantograph block) and ``stepper``: a regression check
+    for models and controllers. Open loop: the replayed forces do not act back on the wire, so only the
+    recording's own model can be expected to reproduce its forces (it does, exactly).
     """
-    if recording.settings is None or (recording.scenario is None and scenario is None):
-        raise AnalysisError(f'{recording.path}: the bag carries no run settings to replay with')
-    model_scenario = scenario or recording.scenario
-    settings = recording.settings if stepper is None else dataclasses.replace(recording.settings, stepper=stepper)
-    pantograph = make_pantographs(model_scenario, dataclasses.replace(settings, pantographs=1, spacing=0.0))[0]
+    if pantograph is None:
+        if recording.settings is None or (recording.scenario is None and scenario is None):
+            raise AnalysisError(f'{recording.path}: the bag carries no run settings to replay with')
+        settings = recording.settings if stepper is None else \
+            dataclasses.replace(recording.settings, stepper=stepper)
+        pantograph = make_pantographs(scenario or recording.scenario,
+                                      dataclasses.replace(settings, pantographs=1, spacing=0.0))[0]
     series = recording.series(index)
     forces = np.empty(len(series.force))
     for k, (height, velocity) in enumerate(zip(series.wire_height, series.wire_velocity)):

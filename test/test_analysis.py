@@ -8,7 +8,7 @@ import pytest
 from rosbags.rosbag2 import StoragePlugin, Writer
 
 from catenary_sim import messages as m
-from catenary_sim.analysis import AnalysisError, load_recording, pantograph_report
+from catenary_sim.analysis import AnalysisError, load_recording, pantograph_report, window_of
 from catenary_sim.cli import main
 from catenary_sim.runner import run_in_process
 from catenary_sim.simulation import RunSettings
@@ -116,3 +116,46 @@ def test_parquet_export_holds_the_series(recorded, tmp_path):
     assert table.column_names == ['time_s', 'position_m', 'contact_force_N', 'wire_height_m', 'head_height_m']
     series = load_recording(recorded.directory).series(0)
     assert (table.column('contact_force_N').to_numpy() == series.force).all()
+
+
+def test_a_bag_recorded_by_another_tool_is_analysed_with_a_window(recorded, tmp_path):
+    # As `ros2 bag record` would leave it: the topics, none of catenary_sim's custom data (no scenario, no
+    # settings). With the window given, and Δtₓ taken from the stamps, the statistics are the run's.
+    from rosbags.highlevel import AnyReader
+    copy = tmp_path / 'recorded_elsewhere'
+    with AnyReader([recorded.directory], default_typestore=m.typestore()) as reader, \
+            Writer(copy, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        connections = {c.id: writer.add_connection(c.topic, c.msgtype, typestore=m.typestore())
+                       for c in reader.connections}
+        for connection, stamp, raw in reader.messages():
+            writer.write(connections[connection.id], stamp, raw)
+    recording = load_recording(copy)
+    assert recording.scenario is None and recording.exchange_step == pytest.approx(1e-3, rel=1e-12)
+    with pytest.raises(AnalysisError, match='give --window'):
+        window_of(recording, None)
+    window = recorded.summary['analysis_window_m']
+    report = pantograph_report(recording, tuple(window))
+    for analysed, summarised in zip(report, recorded.summary['pantographs']):
+        assert analysed['std_N'] == summarised['std_N'] and analysed['max_N'] == summarised['max_N']
+
+
+def test_replay_drives_any_pantograph(recorded):
+    # The seam for a relay: anything with contact_force/advance is driven step by step with the recorded wire.
+    from catenary_sim.analysis import replay
+    from catenary_sim.pantograph import ContactState
+
+    class Spring:  # a stand-in controller: force proportional to the wire height, state-free
+        def __init__(self):
+            self.steps = 0
+
+        def contact_force(self, height, velocity):
+            return ContactState(1000.0 * height, True, height, velocity)
+
+        def advance(self, force):
+            self.steps += 1
+
+    recording = load_recording(recorded.directory)
+    device = Spring()
+    replayed, _ = replay(recording, 0, pantograph=device)
+    assert device.steps == len(replayed)
+    assert (replayed == 1000.0 * recording.series(0).wire_height).all()
