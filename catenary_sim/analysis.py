@@ -16,7 +16,15 @@ import numpy as np
 
 from catenary_sim.config import Scenario, parse_scenario
 from catenary_sim.nodes.pantograph import Pantograph
-from catenary_sim.recording import SCENARIO_KEY, SETTINGS_KEY, SeriesCollector, bag_topics, read_bag, scan_mcap
+from catenary_sim.recording import (
+    SCENARIO_KEY,
+    SETTINGS_KEY,
+    SeriesCollector,
+    bag_topics,
+    read_bag,
+    scan_mcap,
+)
+from catenary_sim.runner import pantograph_statistics
 from catenary_sim.simulation import RunSettings, make_pantographs
 from catenary_sim.statistics import ForceSeries, contact_statistics
 
@@ -93,18 +101,16 @@ def window_of(recording: Recording, window: tuple[float, float] | None) -> tuple
 
 
 def pantograph_report(recording: Recording, window: tuple[float, float]) -> list[dict[str, Any]]:
-    """Per pantograph: filtered statistics, raw ones under 'raw', and per span under 'spans'."""
-    result = []
-    for index in recording.collector.pantographs:
-        series = recording.series(index)
-        entry: dict[str, Any] = {'index': index, **contact_statistics(series, window).as_dict(),
-                                 'raw': contact_statistics(series, window, cutoff=None).as_dict()}
-        if recording.scenario is not None:
-            length = recording.scenario.line.span_length
-            first, last = int(round(window[0] / length)), int(round(window[1] / length))
+    """Per pantograph: the run summary's statistics (filtered, raw ones under 'raw'), and per span under
+    'spans' when the bag carries its scenario."""
+    result = pantograph_statistics(recording.collector, recording.exchange_step, window)
+    if recording.scenario is not None:
+        length = recording.scenario.line.span_length
+        first, last = int(round(window[0] / length)), int(round(window[1] / length))
+        for entry in result:
+            series = recording.series(entry['index'])
             entry['spans'] = [{'span': k + 1, **contact_statistics(series, (k * length, (k + 1) * length)).as_dict()}
                               for k in range(first, last)]
-        result.append(entry)
     return result
 
 

@@ -7,7 +7,6 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from catenary_sim.formfinding import FormFindingError
-from catenary_sim.mesh import CONTACT
 from catenary_sim.model import build_model
 from catenary_sim.statics import (StaticSolver, elasticity_profile, gravity_displacement, presag_error,
                                   span_positions)

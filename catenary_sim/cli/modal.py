@@ -8,7 +8,6 @@ from pathlib import Path
 import numpy as np
 
 from catenary_sim.config import DEFAULT_SCENARIO, load_scenario
-from catenary_sim.mesh import CONTACT
 from catenary_sim.modal import Modes, catenary_modes
 from catenary_sim.model import CatenaryModel
 

@@ -48,6 +48,6 @@ def run(args: argparse.Namespace) -> int:
     print(format_checks(checks))
     outside = [c for c in checks if not c.inside]
     print(f'{len(checks) - len(outside)} of {len(checks)} statistics inside their ranges'
-          + ('.' if not outside else f'; outside: ' + ', '.join(f'{LABELS[c.statistic]} at {c.speed_kmh} km/h'
+          + ('.' if not outside else '; outside: ' + ', '.join(f'{LABELS[c.statistic]} at {c.speed_kmh} km/h'
                                                                  for c in outside)))
     return 0 if not outside else 1

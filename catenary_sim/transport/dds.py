@@ -16,7 +16,6 @@ from __future__ import annotations
 import importlib.resources
 import os
 import time
-from dataclasses import fields
 from typing import Any
 
 import numpy as np
