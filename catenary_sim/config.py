@@ -155,6 +155,22 @@ class Train:
 
 
 @dataclass(frozen=True)
+class SafetyLimits:
+    """Limits that stop a run with a safe hold (DESIGN §8), checked by the catenary at every exchange step.
+
+    Meant for a rig's protection: a breach means the test is unsafe, not that its quality is poor.
+    """
+
+    max_contact_force: float
+    """N: largest contact force a pantograph may report."""
+    max_uplift: float
+    """m: largest |height| of the contact wire at a contact point (from its height at the supports: the
+    position a rig's actuator is commanded to)."""
+    max_uplift_rate: float
+    """m/s: largest |vertical velocity| of the contact wire at a contact point."""
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A whole scenario in SI units, with the YAML text it was read from (so a recording can reproduce it)."""
 
@@ -172,6 +188,8 @@ class Scenario:
     pantograph: Pantograph
     train: Train
     source_text: str
+    safety: SafetyLimits | None = None
+    """None: no limits are checked (the scenario has no ``safety`` section)."""
 
 
 _MISSING = object()
@@ -467,6 +485,17 @@ def _read_train(top: _Section) -> Train | None:
     return None if any(v is None for v in values) else Train(*values)  # type: ignore[arg-type]
 
 
+def _read_safety(top: _Section) -> SafetyLimits | None:
+    """The safety limits, or None where the scenario has none (the key absent or null)."""
+    s = top.section('safety', optional=True)
+    if s is None:
+        return None
+    values = (s.quantity('max_contact_force', 'force'), s.quantity('max_uplift', 'length'),
+              s.quantity('max_uplift_rate', 'speed'))
+    s.close()
+    return None if any(v is None for v in values) else SafetyLimits(*values)  # type: ignore[arg-type]
+
+
 def parse_scenario(text: str, source: str = '<string>') -> Scenario:
     """Parse and validate a scenario from YAML text; raise ConfigError listing every problem found."""
     try:
@@ -487,11 +516,12 @@ def parse_scenario(text: str, source: str = '<string>') -> Scenario:
     damping = _read_damping(top)
     pantograph = _read_pantograph(top)
     train = _read_train(top)
+    safety = _read_safety(top)
     top.close()
     if errors:
         raise ConfigError(source, errors)
     return Scenario(name, description, line, discretisation, contact_wire, messenger_wire,  # type: ignore
-                    droppers, steady_arms, support_stiffness, damping, pantograph, train, text)
+                    droppers, steady_arms, support_stiffness, damping, pantograph, train, text, safety)
 
 
 def scenario_path(name_or_path: str | Path) -> Path:

@@ -18,6 +18,7 @@ UPLIFT = f'{PACKAGE}/msg/Uplift'
 CONTACT_FORCE = f'{PACKAGE}/msg/ContactForce'
 CATENARY_STATE = f'{PACKAGE}/msg/CatenaryState'
 LOCKSTEP_STATUS = f'{PACKAGE}/msg/LockstepStatus'
+SAFE_HOLD = f'{PACKAGE}/msg/SafeHold'
 CLOCK = 'rosgraph_msgs/msg/Clock'
 
 

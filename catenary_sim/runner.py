@@ -21,10 +21,13 @@ import numpy as np
 from catenary_sim import __version__
 from catenary_sim.config import Scenario
 from catenary_sim.model import build_model
-from catenary_sim.nodes.catenary import CatenaryNode
-from catenary_sim.nodes.pantograph import PantographNode
+from catenary_sim.nodes.catenary import CatenaryNode, SafeHoldError
+from catenary_sim.nodes.pantograph import PantographEndpoint, PantographNode
+from catenary_sim.nodes.relay import RelayNode, RelaySettings, make_relay
 from catenary_sim.recording import SCENARIO_KEY, SETTINGS_KEY, BagRecorder, SeriesCollector
-from catenary_sim.simulation import CatenarySide, RunSettings, make_pantographs
+from catenary_sim.nodes.rig import attach_emulated_rig
+from catenary_sim.rig import RigSettings
+from catenary_sim.simulation import CatenarySide, RunError, RunSettings, make_pantographs
 from catenary_sim.statistics import contact_statistics
 from catenary_sim.steppers import ModalStepper
 from catenary_sim.transport import Transport
@@ -64,8 +67,9 @@ Drive = Callable[[CatenaryNode, Transport, Progress | None], None]
 def record_run(scenario: Scenario, settings: RunSettings, directory: Path, transport: Transport, drive: Drive,
                progress: Progress | None = None, real_time: bool = False) -> RunResult:
     """The catenary side of a run on any transport: build it, let ``drive`` exchange every step, record
-    everything into ``directory`` (must not exist) and write summary.json, also when interrupted or failed
-    (then marked incomplete, with the reason; the failure is raised again after the bag is closed)."""
+    everything into ``directory`` (must not exist) and write summary.json, also when interrupted, failed or
+    stopped by a safe hold (then marked incomplete, with the reason; the failure, or SafeHoldError, is raised
+    again after the bag is closed). Whatever stops a run early commands a safe hold first."""
     directory = Path(directory)
     if directory.exists():
         raise FileExistsError(f'--out: {directory} exists; a run writes a new directory (remove it or choose '
@@ -85,10 +89,15 @@ def record_run(scenario: Scenario, settings: RunSettings, directory: Path, trans
         setup = time.perf_counter() - started
         try:
             drive(node, transport, progress)
+            if node.safe_hold is not None:
+                raise SafeHoldError(node.safe_hold)
         except KeyboardInterrupt:
             stopped = 'interrupted (Ctrl-C or SIGTERM)'
+            node.hold('interrupted', stopped)
         except Exception as error:
-            stopped, failure = f'{type(error).__name__}: {error}', error
+            kind = 'safe hold' if isinstance(error, SafeHoldError) else type(error).__name__
+            stopped, failure = f'{kind}: {error}', error
+            node.hold('other', stopped)
         finally:
             node.timing.stop()
             held = _hold_signals()   # a second Ctrl-C or SIGTERM must not cut the closing short
@@ -118,20 +127,52 @@ def _release_signals(held: bool) -> None:
         signal.pthread_sigmask(signal.SIG_UNBLOCK, _CLOSING_SIGNALS)
 
 
+SERVICE_WAIT = 0.002
+"""s a loop waits on a relay's link per turn while the relay awaits its controller."""
+
+
 def run_in_process(scenario: Scenario, settings: RunSettings, directory: Path,
-                   progress: Progress | None = None, real_time: bool = False) -> RunResult:
-    """Run ``scenario`` with its catenary and pantograph nodes in this process (in-process transport)."""
+                   progress: Progress | None = None, real_time: bool = False,
+                   relay: RelaySettings | None = None, rig: RigSettings | None = None) -> RunResult:
+    """Run ``scenario`` with its catenary and pantograph nodes in this process (in-process transport);
+    with ``relay``, the pantograph nodes relay to controllers (rigs) instead of running the model; with
+    ``rig`` as well (topics only), those controllers are emulated rigs in this process."""
     transport = InProcessTransport()
+    if rig is not None:
+        if relay is None or relay.interface != 'topics':
+            raise RunError('rig: an emulated rig in the same process is reached over topics; use relay topics '
+                           '(or run catenary-sim rig-emulator for the UDP protocol)')
+        for index, pantograph in enumerate(make_pantographs(scenario, settings)):
+            attach_emulated_rig(index, pantograph, rig, relay, transport, settings.exchange_step)
 
     def drive(node: CatenaryNode, transport: Transport, progress: Progress | None) -> None:
-        for index, pantograph in enumerate(make_pantographs(scenario, settings)):
-            PantographNode(index, pantograph, transport)
-        node.start()
-        while not node.finished:
-            if transport.spin_once(max_messages=400) == 0:
-                raise LockstepStalled(f'lock-step stalled at step {node.step}: no message in flight')
-            if progress:
-                progress(node.step, node.side.steps)
+        if relay is None:
+            endpoints: list[PantographEndpoint] = [PantographNode(i, pantograph, transport) for i, pantograph
+                                                   in enumerate(make_pantographs(scenario, settings))]
+        else:
+            endpoints = [make_relay(i, relay, transport, settings.exchange_step,
+                                    scenario.pantograph.contact_stiffness)
+                         for i in range(settings.pantographs)]
+        relays = [e for e in endpoints if isinstance(e, RelayNode)]
+        try:
+            node.start()
+            while not node.finished:
+                if transport.spin_once(max_messages=400) == 0:
+                    waiting = [r for r in relays if r.awaiting]
+                    if not waiting:
+                        raise LockstepStalled(f'lock-step stalled at step {node.step}: no message in flight')
+                    for r in waiting:
+                        r.service(SERVICE_WAIT)
+                if progress:
+                    progress(node.step, node.side.steps)
+        finally:
+            transport.spin_once()                     # a safe hold reaches the relays
+            for r in relays:
+                if node.finished:
+                    r.hold_controller('run complete', 'run complete')
+                else:
+                    r.hold_controller('interrupted', 'the run was stopped')
+                r.link.close()
 
     return record_run(scenario, settings, directory, transport, drive, progress, real_time)
 
@@ -170,6 +211,9 @@ def _summary(scenario: Scenario, settings: RunSettings, side: CatenarySide, node
         'dofs': side.model.n_dofs,
         'pantographs': statistics,
         'lockstep_dropped': dict(node.counts),
+        'safe_hold': node.safe_hold,
+        'safety_limits': None if side.model.scenario.safety is None else
+        dataclasses.asdict(side.model.scenario.safety),
         'recorded_messages': messages,
         'wall_s': wall,
         'setup_s': setup,

@@ -57,3 +57,11 @@ pantograph:                      # DESIGN §9: 2-mass pantograph, head first
 train:
   speed: 250 km/h                # EN 50318 ranges are given at 250 and 300 km/h
   pantographs: 1
+
+safety:
+  # assumed: rig-protection limits, not from a standard or the source. A breach stops the run with a safe
+  # hold (the catenary checks every exchange step, raw values, no filter). The shipped runs stay below about
+  # 440 N, 78 mm and 2.8 m/s.
+  max_contact_force: 600 N
+  max_uplift: 150 mm             # |contact-wire height| at a contact point, from its height at the supports
+  max_uplift_rate: 5 m/s         # |contact-wire vertical velocity| at a contact point

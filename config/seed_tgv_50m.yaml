@@ -57,3 +57,11 @@ train:
   speed: 210 km/h                # assumed: the Shinkansen 0 series' top speed (the paper gives none)
   pantographs: 7                 # paper, Fig. 8: the 7th pantograph of a Shinkansen-like train
   spacing: 50 m                  # assumed: a pantograph on every other 25 m car
+
+safety:
+  # assumed: rig-protection limits, not from a standard or the source. A breach stops the run with a safe
+  # hold (the catenary checks every exchange step, raw values, no filter). The shipped runs stay below about
+  # 440 N, 78 mm and 2.8 m/s.
+  max_contact_force: 600 N
+  max_uplift: 150 mm             # |contact-wire height| at a contact point, from its height at the supports
+  max_uplift_rate: 5 m/s         # |contact-wire vertical velocity| at a contact point

@@ -10,6 +10,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ContactForce.msg"
   "msg/CatenaryState.msg"
   "msg/LockstepStatus.msg"
+  "msg/SafeHold.msg"
   DEPENDENCIES std_msgs
 )
 

@@ -5,6 +5,11 @@ and /clock at t_k; it waits for the ContactForce of step k from every pantograph
 catenary over [t_k, t_{k+1}) with those forces held. A message for another step is stale (older) or early
 (later), a second answer to the same step a duplicate: each is counted and dropped, never applied. Every
 message it sends or accepts goes to the recorder.
+
+Safety (DESIGN §8): with the scenario's limits, every accepted contact force and the wire under every
+contact point are checked before they are used; a breach, a pantograph's request (its controller went
+silent) or a fault of the run's driver (``hold``) stops the run with a safe hold: /catenary/safe_hold with
+the reason goes to every pantograph (relays forward it to their controllers), nothing advances any more.
 """
 from __future__ import annotations
 
@@ -107,6 +112,18 @@ def contact_force_topic(index: int) -> str:
     return f'/pantograph_{index}/contact_force'
 
 
+def hold_request_topic(index: int) -> str:
+    """Where pantograph ``index`` asks the catenary for a safe hold."""
+    return f'/pantograph_{index}/safe_hold'
+
+
+SAFE_HOLD_TOPIC = '/catenary/safe_hold'
+
+
+class SafeHoldError(RuntimeError):
+    """The run was stopped by a safe hold; the message is its reason."""
+
+
 class CatenaryNode:
     """Lock-step driver of the catenary; ``finished`` once every step of the run is exchanged."""
 
@@ -121,16 +138,21 @@ class CatenaryNode:
         self.step = 0
         self.finished = False
         self.counts = {'stale': 0, 'early': 0, 'duplicate': 0}
+        self.limits = side.model.scenario.safety
+        self.safe_hold: str | None = None
+        """The reason of the safe hold that stopped the run, if one did."""
         pantographs = side.settings.pantographs
         self._forces: list[Any | None] = [None] * pantographs
         self._last_uplift: list[Any] = [None] * pantographs
         self._publish_uplift = [transport.publisher(uplift_topic(i), m.UPLIFT) for i in range(pantographs)]
         self._publishers = {topic: (msgtype, transport.publisher(topic, msgtype)) for topic, msgtype in (
             ('/clock', m.CLOCK), ('/catenary/supports', m.CATENARY_STATE), ('/catenary/state', m.CATENARY_STATE),
-            ('/catenary/lockstep', m.LOCKSTEP_STATUS))}
+            ('/catenary/lockstep', m.LOCKSTEP_STATUS), (SAFE_HOLD_TOPIC, m.SAFE_HOLD))}
         for i in range(pantographs):
             transport.subscribe(contact_force_topic(i), m.CONTACT_FORCE,
                                 lambda message, index=i: self.on_contact_force(index, message))
+            transport.subscribe(hold_request_topic(i), m.SAFE_HOLD,
+                                lambda message, index=i: self.on_hold_request(index, message))
         mesh = side.model.mesh
         self._support_nodes = mesh.interior_supports
         grid = np.arange(0.0, mesh.x[-1] + snapshot_spacing / 2, snapshot_spacing)
@@ -172,8 +194,40 @@ class CatenaryNode:
             return
         self._forces[index] = message
         self.record(contact_force_topic(index), m.CONTACT_FORCE, message, self.time_ns)
-        if all(f is not None for f in self._forces):
+        if self.limits is not None and not abs(message.force) <= self.limits.max_contact_force:
+            self.hold('limit', f'contact force {message.force:.1f} N at pantograph_{index} beyond the limit '
+                      f'{self.limits.max_contact_force:g} N')
+        elif all(f is not None for f in self._forces):
             self._advance()
+
+    def on_hold_request(self, index: int, message: Any) -> None:
+        """Pantograph ``index`` asks for a safe hold (its controller failed)."""
+        self.record(hold_request_topic(index), m.SAFE_HOLD, message, self.time_ns)
+        self.hold(message.cause, f'{message.source}: {message.reason}')
+
+    def hold(self, cause: str, reason: str) -> None:
+        """Stop the run with a safe hold: tell every pantograph why (``cause`` as in SafeHold.msg); nothing
+        advances any more."""
+        if self.safe_hold is not None or self.finished:
+            return
+        self.safe_hold = reason
+        self._send(SAFE_HOLD_TOPIC, m.message_class(m.SAFE_HOLD)(
+            header=m.header(self.time_ns, FRAME), step=self.step, source=FRAME, cause=cause, reason=reason))
+        self.finished = True
+        self._publish_status()
+
+    def _breach(self, wire: Any) -> str | None:
+        """The first limit the wire under the contact points breaches, or None."""
+        if self.limits is None:
+            return None
+        for i, (height, velocity) in enumerate(zip(wire.height, wire.velocity)):
+            if not abs(height) <= self.limits.max_uplift:
+                return (f'contact-wire height {height * 1e3:.1f} mm at pantograph_{i} beyond the limit '
+                        f'{self.limits.max_uplift * 1e3:g} mm')
+            if not abs(velocity) <= self.limits.max_uplift_rate:
+                return (f'contact-wire velocity {velocity:.3f} m/s at pantograph_{i} beyond the limit '
+                        f'{self.limits.max_uplift_rate:g} m/s')
+        return None
 
     def _advance(self) -> None:
         self.timing.answered(self.step)
@@ -192,6 +246,9 @@ class CatenaryNode:
         self.timing.wait_for(self.step)
         stamp = self.time_ns
         wire = self.side.wire_state(self.step)
+        if (breach := self._breach(wire)) is not None:
+            self.hold('limit', breach)
+            return
         positions = self.side.positions(self.step)
         uplift_class = m.message_class(m.UPLIFT)
         for i, publish in enumerate(self._publish_uplift):

@@ -1,14 +1,15 @@
 """The pantograph node's logic: answers each step's Uplift with that step's ContactForce, then advances.
 
-The seam for the HIL relay: ``PantographNode`` only needs something with ``contact_force(height, velocity)``
-and ``advance(force)``; the pantograph model (PantographDynamics) is one, a relay to a rig will be another.
+``PantographEndpoint`` is the lock-step side every pantograph node shares; ``PantographNode`` answers with
+anything that has ``contact_force(height, velocity)`` and ``advance(force)`` (PantographDynamics), the HIL
+relay (catenary_sim.nodes.relay) with a controller's measurement.
 """
 from __future__ import annotations
 
 from typing import Any, Protocol
 
 from catenary_sim import messages as m
-from catenary_sim.nodes.catenary import contact_force_topic, uplift_topic
+from catenary_sim.nodes.catenary import SAFE_HOLD_TOPIC, contact_force_topic, hold_request_topic, uplift_topic
 from catenary_sim.pantograph import ContactState
 from catenary_sim.transport import Transport
 
@@ -19,22 +20,31 @@ class Pantograph(Protocol):
     def advance(self, force: float) -> None: ...
 
 
-class PantographNode:
-    """Pantograph ``index`` in its namespace /pantograph_<index>."""
+class PantographEndpoint:
+    """What every pantograph node does on the catenary's side of the lock-step, in /pantograph_<index>:
+    take each step's Uplift, answer it with one ContactForce (``_respond`` → ``_answer``), and stop on a
+    safe hold (``held``)."""
 
-    def __init__(self, index: int, pantograph: Pantograph, transport: Transport):
+    def __init__(self, index: int, transport: Transport):
         self.index = index
-        self.pantograph = pantograph
         self.expected_step = 0
         self.counts = {'stale': 0, 'early': 0, 'answered_again': 0}
+        self.held: str | None = None
+        """The reason of the safe hold that ended the run, once one came."""
         self._last_answer: Any = None
+        self._stamp_ns = 0
+        """simulation time of the last step taken, ns"""
         self._frame = f'pantograph_{index}'
         self._publish = transport.publisher(contact_force_topic(index), m.CONTACT_FORCE)
+        self._publish_hold = transport.publisher(hold_request_topic(index), m.SAFE_HOLD)
         transport.subscribe(uplift_topic(index), m.UPLIFT, self.on_uplift)
+        transport.subscribe(SAFE_HOLD_TOPIC, m.SAFE_HOLD, self.on_safe_hold)
 
     def on_uplift(self, message: Any) -> None:
         """Answer the expected step. The step just answered, sent again, means the answer was lost: send it
         again (the pantograph has moved on and cannot compute it anew). Count and drop any other."""
+        if self.held is not None:
+            return
         if message.step == self.expected_step - 1 and self._last_answer is not None:
             self.counts['answered_again'] += 1
             self._publish(self._last_answer)
@@ -42,11 +52,44 @@ class PantographNode:
         if message.step != self.expected_step:
             self.counts['stale' if message.step < self.expected_step else 'early'] += 1
             return
-        answer = self.pantograph.contact_force(message.height, message.velocity)
+        self._stamp_ns = m.time_ns(message.header.stamp)
+        self._respond(message)
+
+    def _respond(self, uplift: Any) -> None:
+        """Produce the answer to ``uplift`` (now, or later) and give it to ``_answer``."""
+        raise NotImplementedError
+
+    def _answer(self, uplift: Any, answer: ContactState) -> None:
         self._last_answer = m.message_class(m.CONTACT_FORCE)(
-            header=m.header(m.time_ns(message.header.stamp), self._frame), step=message.step,
+            header=m.header(m.time_ns(uplift.header.stamp), self._frame), step=uplift.step,
             force=answer.force, in_contact=answer.in_contact, head_height=answer.head_height,
             head_velocity=answer.head_velocity)
         self._publish(self._last_answer)
-        self.pantograph.advance(answer.force)
         self.expected_step += 1
+
+    def on_safe_hold(self, message: Any) -> None:
+        """The catenary stopped the run."""
+        if self.held is None:
+            self.held = message.reason
+
+    def request_hold(self, cause: str, reason: str) -> None:
+        """Ask the catenary for a safe hold (and stop answering); ``cause`` as in SafeHold.msg."""
+        if self.held is not None:
+            return
+        self.held = reason
+        self._publish_hold(m.message_class(m.SAFE_HOLD)(
+            header=m.header(self._stamp_ns, self._frame), step=self.expected_step, source=self._frame,
+            cause=cause, reason=reason))
+
+
+class PantographNode(PantographEndpoint):
+    """Pantograph ``index`` simulated by a model: it answers at once, then advances."""
+
+    def __init__(self, index: int, pantograph: Pantograph, transport: Transport):
+        super().__init__(index, transport)
+        self.pantograph = pantograph
+
+    def _respond(self, uplift: Any) -> None:
+        answer = self.pantograph.contact_force(uplift.height, uplift.velocity)
+        self._answer(uplift, answer)
+        self.pantograph.advance(answer.force)

@@ -12,9 +12,10 @@ import time
 from pathlib import Path
 
 from catenary_sim.config import Scenario
-from catenary_sim.nodes.catenary import CatenaryNode, contact_force_topic, uplift_topic
-from catenary_sim.nodes.pantograph import PantographNode
-from catenary_sim.runner import Progress, RunResult, record_run
+from catenary_sim.nodes.catenary import CatenaryNode, SafeHoldError, contact_force_topic, uplift_topic
+from catenary_sim.nodes.pantograph import PantographEndpoint, PantographNode
+from catenary_sim.nodes.relay import RelayNode, RelaySettings, make_relay
+from catenary_sim.runner import SERVICE_WAIT, Progress, RunResult, record_run
 from catenary_sim.simulation import RunSettings, exchange_steps, make_pantographs, run_span
 from catenary_sim.transport import NetworkTransport
 
@@ -23,7 +24,7 @@ RESEND = 0.25
 """s without any message after which the current step's uplift is sent again to who has not answered."""
 
 
-class PeerSilent(RuntimeError):
+class PeerSilent(SafeHoldError):
     """A peer did not answer within the timeout."""
 
 
@@ -54,31 +55,53 @@ def serve_catenary(scenario: Scenario, settings: RunSettings, directory: Path, t
                 resent = time.monotonic()
             if time.monotonic() - heard > timeout:
                 silent = ', '.join(f'pantograph_{i}' for i in node.missing())
-                raise PeerSilent(f'{silent} silent for {timeout:g} s at step {node.step} '
-                                 f'(t = {node.time_ns * 1e-9:.3f} s); the run is stopped')
+                reason = f'{silent} silent for {timeout:g} s at step {node.step} (t = {node.time_ns * 1e-9:.3f} s)'
+                node.hold('peer silent', reason)
+                raise PeerSilent(reason)
 
     return record_run(scenario, settings, directory, transport, drive, progress, real_time)
 
 
 def serve_pantograph(scenario: Scenario, settings: RunSettings, index: int, transport: NetworkTransport,
-                     timeout: float, startup_timeout: float) -> PantographNode:
-    """Pantograph ``index`` of a run whose catenary runs in another process; returns once it has answered
-    every step of the run."""
+                     timeout: float, startup_timeout: float, relay: RelaySettings | None = None
+                     ) -> PantographEndpoint:
+    """Pantograph ``index`` of a run whose catenary runs in another process, simulated by the scenario's
+    model or, with ``relay``, relaying to a controller; returns once it has answered every step of the run
+    or a safe hold came (``held``)."""
     if not 0 <= index < settings.pantographs:
         raise ValueError(f'index: got {index}; expected 0 to {settings.pantographs - 1} for '
                          f'{settings.pantographs} pantograph(s)')
-    node = PantographNode(index, make_pantographs(scenario, settings)[index], transport)
+    node: PantographEndpoint
+    if relay is None:
+        node = PantographNode(index, make_pantographs(scenario, settings)[index], transport)
+    else:
+        node = make_relay(index, relay, transport, settings.exchange_step,
+                          scenario.pantograph.contact_stiffness)
     steps = exchange_steps(*run_span(scenario, settings), settings)
     transport.announce('pantograph_node', f'/pantograph_{index}')
     transport.wait_for(lambda: transport.matched(contact_force_topic(index)) > 0 and all(transport.readers_matched()),
                        startup_timeout, f'the catenary node did not appear for /pantograph_{index}')
     heard = time.monotonic()
-    while node.expected_step < steps:
-        if transport.spin_once(timeout=0.05) > 0:
-            heard = time.monotonic()
-        # before step 0 the catenary may still be waiting for other pantographs: the start-up timeout holds
-        elif time.monotonic() - heard > (timeout if node.expected_step else startup_timeout):
-            raise PeerSilent(f'the catenary node is silent; pantograph_{index} waited for step '
-                             f'{node.expected_step}')
-    transport.flush()
+    try:
+        while node.expected_step < steps and node.held is None:
+            if isinstance(node, RelayNode) and node.awaiting:
+                node.service(SERVICE_WAIT)         # the controller's answer (and its watchdog)
+                transport.spin_once(timeout=0.0)
+                heard = time.monotonic()           # the catenary waits for us
+            elif transport.spin_once(timeout=0.05) > 0:
+                heard = time.monotonic()
+            # before step 0 the catenary may still be waiting for other pantographs: the start-up timeout holds
+            elif time.monotonic() - heard > (timeout if node.expected_step else startup_timeout):
+                reason = f'the catenary node is silent; pantograph_{index} waited for step {node.expected_step}'
+                if isinstance(node, RelayNode):
+                    node.hold_controller('peer silent', reason)
+                raise PeerSilent(reason)
+    finally:
+        if isinstance(node, RelayNode):
+            if node.expected_step == steps:
+                node.hold_controller('run complete', 'run complete')
+            else:
+                node.hold_controller('interrupted', 'the relay was stopped')
+            node.link.close()
+        transport.flush()
     return node

@@ -1,0 +1,192 @@
+"""How a relay reaches a pantograph controller, and how a rig answers: over the rig UDP protocol
+(catenary_sim.hil.protocol) or over the topics of a controller stack with standard ROS 2 types.
+
+Both controller links give the relay the same thing: ``on_measurement(step, Measurement)`` for every
+measurement that passed their checks; what did not pass is counted in ``counts`` by reason, never delivered.
+
+Topics (names remappable; defaults under the pantograph's namespace, catenary_sim.nodes.relay):
+
+- command ``std_msgs/Float64MultiArray`` on ``/pantograph_<i>/rig/command``: data = [position (m),
+  velocity (m/s), t_k (s)], one dimension labelled ``position_m,velocity_m_s,time_s``;
+- measurement ``geometry_msgs/WrenchStamped`` on ``/pantograph_<i>/rig/wrench``: header.stamp = the t_k of
+  the command it answers, wrench.force.z = the contact force on the wire (N, up positive);
+- hold ``std_msgs/String`` on ``/pantograph_<i>/rig/hold``: the reason; a last command with velocity 0
+  at the hold position goes before it, so a position controller that ignores the String holds there too.
+"""
+from __future__ import annotations
+
+import math
+import select
+import socket
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from catenary_sim import messages as m
+from catenary_sim.hil import protocol as p
+from catenary_sim.transport import Transport
+
+MeasurementCallback = Callable[[int, p.Measurement], None]
+
+FLOAT64_MULTI_ARRAY = 'std_msgs/msg/Float64MultiArray'
+WRENCH_STAMPED = 'geometry_msgs/msg/WrenchStamped'
+STRING = 'std_msgs/msg/String'
+COMMAND_LABEL = 'position_m,velocity_m_s,time_s'
+
+DEFAULT_RIG_PORT = 47300
+"""UDP port of the (emulated) rig by default."""
+LOOPBACK = '127.0.0.1'
+
+
+def parse_address(text: str, default_port: int = DEFAULT_RIG_PORT) -> tuple[str, int]:
+    """'HOST:PORT', 'HOST' or ':PORT' as (host, port); ValueError naming the value otherwise."""
+    host, _, port = text.rpartition(':') if ':' in text else (text, '', '')
+    host = host or LOOPBACK
+    try:
+        number = int(port) if port else default_port
+    except ValueError:
+        raise ValueError(f'address: got {text!r}; expected HOST:PORT with a port 0-65535') from None
+    if not 0 <= number <= 65535:
+        raise ValueError(f'address: got {text!r}; expected a port 0-65535')
+    return host, number
+
+
+class DatagramSocket:
+    """A UDP socket speaking the rig protocol: numbered datagrams out, checked datagrams in."""
+
+    def __init__(self, bind: tuple[str, int]):
+        self.socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.socket.bind(bind)
+        self.socket.setblocking(False)
+        self.counts = {category: 0 for category in (*p.REJECTIONS, 'duplicate', 'out_of_order', 'unexpected')}
+        self._sequence = 0
+        self._order = p.SequenceCheck()
+
+    @property
+    def address(self) -> tuple[str, int]:
+        return self.socket.getsockname()
+
+    def send(self, payload: p.Payload, step: int, sim_time_ns: int, to: tuple[str, int] | None = None) -> None:
+        header = p.Header(p.kind_of(payload), self._sequence, step, sim_time_ns, time.monotonic_ns())
+        data = p.encode(header, payload)
+        try:
+            self.socket.send(data) if to is None else self.socket.sendto(data, to)
+        except ConnectionRefusedError:      # the peer's port is closed: it is silent (watchdogs act)
+            pass
+        self._sequence = (self._sequence + 1) % 2**32
+
+    def receive(self, timeout: float) -> list[tuple[p.Header, p.Payload, tuple[str, int]]]:
+        """The valid datagrams that arrive within ``timeout`` s (all that are queued, once one is)."""
+        ready, _, _ = select.select([self.socket], [], [], timeout)
+        arrived = []
+        while ready:
+            try:
+                data, sender = self.socket.recvfrom(2048)
+            except BlockingIOError:
+                break
+            except ConnectionRefusedError:
+                continue
+            try:
+                header, payload = p.decode(data)
+            except p.PacketError as error:
+                self.counts[error.category] += 1
+                continue
+            if (order := self._order.check(header.sequence)) is not None:
+                self.counts[order] += 1
+                continue
+            arrived.append((header, payload, sender))
+        return arrived
+
+    def close(self) -> None:
+        self.socket.close()
+
+
+class UdpControllerLink:
+    """The relay's end of the rig UDP protocol: commands and holds to ``rig``, measurements from it only
+    (the socket is connected, so the kernel drops datagrams from anyone else)."""
+
+    def __init__(self, rig: tuple[str, int], bind_host: str = LOOPBACK):
+        self._datagrams = DatagramSocket((bind_host, 0))
+        self._datagrams.socket.connect(rig)
+        self.counts = self._datagrams.counts
+        self.on_measurement: MeasurementCallback | None = None
+
+    @property
+    def address(self) -> tuple[str, int]:
+        """This end's (host, port)."""
+        return self._datagrams.address
+
+    def send_command(self, step: int, sim_time_ns: int, position: float, velocity: float) -> None:
+        self._datagrams.send(p.Command(position, velocity), step, sim_time_ns)
+
+    def send_hold(self, step: int, sim_time_ns: int, position: float, code: int, reason: str) -> None:
+        self._datagrams.send(p.Hold(position, code, reason), step, sim_time_ns)
+
+    def poll(self, timeout: float) -> int:
+        """Deliver the measurements that arrive within ``timeout`` s; how many were."""
+        delivered = 0
+        for header, payload, _ in self._datagrams.receive(timeout):
+            if not isinstance(payload, p.Measurement):
+                self.counts['unexpected'] += 1
+                continue
+            assert self.on_measurement is not None
+            self.on_measurement(header.step, payload)
+            delivered += 1
+        return delivered
+
+    def close(self) -> None:
+        self._datagrams.close()
+
+
+class TopicControllerLink:
+    """The relay's end of a controller stack's topics, on any transport (in-process, DDS, rclpy)."""
+
+    def __init__(self, transport: Transport, topics: dict[str, str], exchange_ns: int):
+        self.exchange_ns = exchange_ns
+        self._transport = transport
+        self.counts = {'malformed': 0}
+        self.on_measurement: MeasurementCallback | None = None
+        self._command = transport.publisher(topics['command'], FLOAT64_MULTI_ARRAY)
+        self._hold = transport.publisher(topics['hold'], STRING)
+        transport.subscribe(topics['measurement'], WRENCH_STAMPED, self._on_wrench)
+
+    def send_command(self, step: int, sim_time_ns: int, position: float, velocity: float) -> None:
+        self._command(command_message(position, velocity, sim_time_ns))
+
+    def send_hold(self, step: int, sim_time_ns: int, position: float, code: int, reason: str) -> None:
+        self._command(command_message(position, 0.0, sim_time_ns))
+        self._hold(m.message_class(STRING)(data=reason))
+
+    def _on_wrench(self, message: Any) -> None:
+        stamp = m.time_ns(message.header.stamp)
+        force = message.wrench.force.z
+        if stamp % self.exchange_ns or not math.isfinite(force):
+            self.counts['malformed'] += 1        # not the time of a step, or no number
+            return
+        assert self.on_measurement is not None
+        self.on_measurement(stamp // self.exchange_ns, p.Measurement(force=force, actuator_position=math.nan))
+
+    def poll(self, timeout: float) -> int:
+        """Let the transport deliver (measurements and anything else) for up to ``timeout`` s."""
+        return self._transport.spin_once(timeout)
+
+    def close(self) -> None:
+        """Nothing to release: the transport belongs to the node."""
+
+
+def command_message(position: float, velocity: float, sim_time_ns: int) -> Any:
+    """The Float64MultiArray command of the topic interface."""
+    dimension = m.message_class('std_msgs/msg/MultiArrayDimension')(label=COMMAND_LABEL, size=3, stride=3)
+    layout = m.message_class('std_msgs/msg/MultiArrayLayout')(dim=[dimension], data_offset=0)
+    return m.message_class(FLOAT64_MULTI_ARRAY)(layout=layout,
+                                                data=np.array([position, velocity, sim_time_ns * 1e-9]))
+
+
+def wrench_message(force: float, sim_time_ns: int, frame_id: str) -> Any:
+    """The WrenchStamped measurement of the topic interface: force.z = ``force`` (N), stamped t_k."""
+    vector = m.message_class('geometry_msgs/msg/Vector3')
+    wrench = m.message_class('geometry_msgs/msg/Wrench')(force=vector(x=0.0, y=0.0, z=force),
+                                                        torque=vector(x=0.0, y=0.0, z=0.0))
+    return m.message_class(WRENCH_STAMPED)(header=m.header(sim_time_ns, frame_id), wrench=wrench)

@@ -1,0 +1,194 @@
+"""pantograph_node in relay mode: the pantograph is a controller (a rig, real or emulated, or a controller
+stack), reached over a link (catenary_sim.hil.links: rig UDP protocol or ROS topics).
+
+Step k: the Uplift's wire height and velocity go to the controller as a position command (predicted ahead
+by the actuator's delay when compensation is on); the controller's measurement *for step k* comes back and
+is step k's ContactForce. A measurement for another step is stale, early or a duplicate: counted, never
+applied. The lock-step is kept: the catenary waits for that answer as it waits for a model's.
+
+The relay's watchdog: a command unanswered for ``timeout`` s asks the catenary for a safe hold (and holds
+the controller). A safe hold from the catenary, and the end of the run, go to the controller as a hold at
+the last commanded position.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from catenary_sim import messages as m
+from catenary_sim.hil import protocol as p
+from catenary_sim.hil.compensation import DelayCompensator
+from catenary_sim.dynamics import exchange_step_ns
+from catenary_sim.hil.links import DEFAULT_RIG_PORT, LOOPBACK, MeasurementCallback, TopicControllerLink, \
+    UdpControllerLink
+from catenary_sim.nodes.pantograph import PantographEndpoint
+from catenary_sim.pantograph import ContactState
+from catenary_sim.transport import Transport
+
+
+INTERFACES = ('udp', 'topics')
+DEFAULT_TOPICS = {'command': '/pantograph_{index}/rig/command', 'measurement': '/pantograph_{index}/rig/wrench',
+                  'hold': '/pantograph_{index}/rig/hold'}
+"""The controller topics by default ('{index}': the pantograph's index)."""
+
+
+class ControllerLink(Protocol):
+    counts: dict[str, int]
+    on_measurement: MeasurementCallback | None
+
+    def send_command(self, step: int, sim_time_ns: int, position: float, velocity: float) -> None: ...
+
+    def send_hold(self, step: int, sim_time_ns: int, position: float, code: int, reason: str) -> None: ...
+
+    def poll(self, timeout: float) -> int: ...
+
+    def close(self) -> None: ...
+
+
+class RelayNode(PantographEndpoint):
+    """Pantograph ``index`` answered by the controller behind ``link``."""
+
+    def __init__(self, index: int, link: ControllerLink, transport: Transport, timeout: float,
+                 compensator: DelayCompensator | None = None):
+        """``timeout``: s a command may stay unanswered; ``compensator``: delay compensation, or None."""
+        super().__init__(index, transport)
+        self.link = link
+        self.timeout = timeout
+        self.compensator = compensator
+        self.counts.update({'awaiting_controller': 0, 'stale_measurement': 0, 'early_measurement': 0,
+                            'duplicate_measurement': 0, 'negative_force': 0})
+        self.latencies: list[float] = []
+        """s from sending each command to its measurement."""
+        self._pending: Any = None
+        self._sent = 0.0
+        self._commanded = math.nan
+        self._hold_sent = False
+        link.on_measurement = self.on_measurement
+
+    @property
+    def awaiting(self) -> bool:
+        """A command is out and its measurement has not come."""
+        return self._pending is not None
+
+    def on_uplift(self, message: Any) -> None:
+        if self._pending is not None and message.step == self._pending.step:
+            self.counts['awaiting_controller'] += 1   # the catenary sent it again; the controller has it
+            return
+        super().on_uplift(message)
+
+    def _respond(self, uplift: Any) -> None:
+        height, velocity = (uplift.height, uplift.velocity) if self.compensator is None else \
+            self.compensator.command(uplift.height)
+        self._pending, self._sent, self._commanded = uplift, time.perf_counter(), height
+        self.link.send_command(uplift.step, m.time_ns(uplift.header.stamp), height, velocity)
+
+    def on_measurement(self, step: int, measurement: p.Measurement) -> None:
+        """The controller's answer: step k's contact force if it answers step k, once."""
+        pending = self._pending
+        if pending is None or step != pending.step:
+            current = self.expected_step if pending is None else pending.step
+            kind = 'duplicate' if pending is None and step == current - 1 else \
+                'stale' if step < current else 'early'
+            self.counts[f'{kind}_measurement'] += 1
+            return
+        self.latencies.append(time.perf_counter() - self._sent)
+        self._pending = None
+        force = measurement.force
+        if self.compensator is not None:
+            force = self.compensator.force(force, measurement.actuator_position, pending.height)
+        if force < 0:                    # a contact cannot pull: load-cell noise while separated
+            self.counts['negative_force'] += 1
+            force = 0.0
+        self._answer(pending, ContactState(force, force > 0, measurement.head_height, measurement.head_velocity))
+
+    def service(self, timeout: float) -> None:
+        """Let the link deliver for up to ``timeout`` s; the watchdog on the controller."""
+        self.link.poll(timeout)
+        if self._pending is not None and self.held is None and time.perf_counter() - self._sent > self.timeout:
+            reason = (f'controller silent for {self.timeout:g} s at step {self._pending.step} '
+                      f'(t = {m.time_ns(self._pending.header.stamp) * 1e-9:.3f} s)')
+            self.request_hold('controller silent', reason)
+            self.hold_controller('controller silent', reason)
+
+    def on_safe_hold(self, message: Any) -> None:
+        super().on_safe_hold(message)
+        self.hold_controller(message.cause, message.reason)
+
+    def hold_controller(self, kind: str, reason: str) -> None:
+        """Tell the controller to hold at the last commanded position (once)."""
+        if self._hold_sent:
+            return
+        self._hold_sent = True
+        code = p.HOLD_REASONS.get(kind, p.HOLD_REASONS['other'])
+        self.link.send_hold(self.expected_step, self._stamp_ns, self._commanded, code, reason)
+
+    def summary(self) -> dict[str, Any]:
+        """Counts and the round-trip latency percentiles (ms)."""
+        latency = np.array(self.latencies) if self.latencies else np.zeros(1)
+        return {'answered': self.expected_step, 'dropped': dict(self.counts), 'link_rejected': dict(self.link.counts),
+                'round_trip_p50_ms': float(np.percentile(latency, 50) * 1e3),
+                'round_trip_p99_ms': float(np.percentile(latency, 99) * 1e3),
+                'round_trip_max_ms': float(latency.max() * 1e3)}
+
+
+@dataclass(frozen=True)
+class RelaySettings:
+    """How pantograph nodes reach their controllers (relay mode)."""
+
+    interface: str
+    """'udp' (the rig UDP protocol) or 'topics' (a controller stack's topics)."""
+    rig: tuple[str, int] = (LOOPBACK, DEFAULT_RIG_PORT)
+    """udp: (host, port) of pantograph 0's rig; pantograph i's at port + i."""
+    command_topic: str = DEFAULT_TOPICS['command']
+    measurement_topic: str = DEFAULT_TOPICS['measurement']
+    hold_topic: str = DEFAULT_TOPICS['hold']
+    """topics: names, '{index}' replaced by the pantograph's index."""
+    timeout: float = 1.0
+    """s a command may stay unanswered before the safe hold."""
+    compensation: float | None = None
+    """s: the actuator's delay to compensate (catenary_sim.hil.compensation); None: no compensation."""
+    force_correction: bool = True
+    """with compensation: correct the measured force for the actuator's position error (needs the contact
+    stiffness)."""
+    contact_stiffness: float | None = None
+    """N/m: of the rig's contact, for the force correction; None: the scenario's."""
+    bind_host: str = LOOPBACK
+    """udp: the address the relay's socket binds to."""
+
+
+def relay_problems(settings: RelaySettings) -> list[str]:
+    """Problems with relay settings, one sentence each, naming the setting and the value."""
+    problems = []
+    if settings.interface not in INTERFACES:
+        problems.append(f'relay: got {settings.interface!r}; expected one of {", ".join(INTERFACES)}')
+    if not settings.timeout > 0:
+        problems.append(f'controller timeout: got {settings.timeout:g} s; expected > 0 s')
+    if settings.compensation is not None and not settings.compensation >= 0:
+        problems.append(f'compensate delay: got {settings.compensation:g} s; expected ≥ 0 s')
+    return problems
+
+
+def make_relay(index: int, settings: RelaySettings, transport: Transport, exchange_step: float,
+               contact_stiffness: float) -> RelayNode:
+    """The relay node of pantograph ``index``, its link open; ``contact_stiffness`` (N/m): the scenario's,
+    used by the compensation unless the settings give the rig's own."""
+    problems = relay_problems(settings)
+    if problems:
+        raise ValueError('; '.join(problems))
+    link: ControllerLink
+    if settings.interface == 'udp':
+        host, port = settings.rig
+        link = UdpControllerLink((host, port + index), settings.bind_host)
+    else:
+        topics = {kind: name.format(index=index) for kind, name in (
+            ('command', settings.command_topic), ('measurement', settings.measurement_topic),
+            ('hold', settings.hold_topic))}
+        link = TopicControllerLink(transport, topics, exchange_step_ns(exchange_step))
+    stiffness = (settings.contact_stiffness or contact_stiffness) if settings.force_correction else None
+    compensator = None if settings.compensation is None else DelayCompensator(
+        settings.compensation, exchange_step, stiffness)
+    return RelayNode(index, link, transport, settings.timeout, compensator)

@@ -1,0 +1,130 @@
+"""The emulated rig as a controller: it answers a relay's commands with the emulated load cell's readings
+(catenary_sim.rig), over the rig UDP protocol (``UdpRigServer``) or the controller topics
+(``TopicRigServer``), so everything a relay does can be tried without hardware.
+
+Commands are taken in step order from step 0: the command of the step just answered, again, is answered
+again with the same reading (a relay that re-sent it); any other step is counted and dropped. A hold ends
+the service with its reason.
+"""
+from __future__ import annotations
+
+import math
+import threading
+from typing import Any
+
+from catenary_sim.hil import protocol as p
+from catenary_sim.hil.links import FLOAT64_MULTI_ARRAY, STRING, WRENCH_STAMPED, DatagramSocket, wrench_message
+from catenary_sim.dynamics import exchange_step_ns
+from catenary_sim.nodes.relay import RelaySettings
+from catenary_sim.pantograph import PantographDynamics
+from catenary_sim.rig import EmulatedRig, RigSettings
+from catenary_sim.transport import Transport
+
+
+class RigResponder:
+    """The rig's side of the lock-step, whatever carries the commands."""
+
+    def __init__(self, rig: EmulatedRig):
+        self.rig = rig
+        self.expected_step = 0
+        self.counts = {'stale': 0, 'early': 0, 'answered_again': 0}
+        self.held: str | None = None
+        """The reason of the hold that ended the service."""
+        self._last: p.Measurement | None = None
+
+    def on_command(self, step: int, position: float, velocity: float) -> p.Measurement | None:
+        """The reading that answers the command of ``step``, or None for a command to drop."""
+        if self.held is not None:
+            return None
+        if step == self.expected_step - 1 and self._last is not None:
+            self.counts['answered_again'] += 1
+            return self._last
+        if step != self.expected_step:
+            self.counts['stale' if step < self.expected_step else 'early'] += 1
+            return None
+        self._last = self.rig.measure(position, velocity)
+        self.expected_step += 1
+        return self._last
+
+    def on_hold(self, reason: str) -> None:
+        if self.held is None:
+            self.held = reason or 'hold'
+
+
+class UdpRigServer:
+    """The emulated rig on a UDP port (loopback by default); ``serve`` answers until a hold."""
+
+    def __init__(self, responder: RigResponder, bind: tuple[str, int]):
+        self.responder = responder
+        self._datagrams = DatagramSocket(bind)
+        self.counts = self._datagrams.counts
+
+    @property
+    def address(self) -> tuple[str, int]:
+        """(host, port) it listens on (the port chosen by the system if 0 was asked)."""
+        return self._datagrams.address
+
+    def serve(self, stop: threading.Event | None = None, idle_timeout: float | None = None) -> str:
+        """Answer commands until a hold (returns its reason), ``stop`` is set or nothing arrives for
+        ``idle_timeout`` s (TimeoutError)."""
+        silent = 0.0
+        while self.responder.held is None:
+            if stop is not None and stop.is_set():
+                return 'stopped'
+            arrived = self._datagrams.receive(0.1)
+            silent = 0.0 if arrived else silent + 0.1
+            if idle_timeout is not None and silent > idle_timeout:
+                raise TimeoutError(f'rig emulator: no command for {idle_timeout:g} s')
+            for header, payload, sender in arrived:
+                if isinstance(payload, p.Hold):
+                    self.responder.on_hold(payload.reason)
+                elif isinstance(payload, p.Command):
+                    reading = self.responder.on_command(header.step, payload.position, payload.velocity)
+                    if reading is not None:
+                        answer = p.Measurement(reading.force, reading.actuator_position, reading.head_height,
+                                               reading.head_velocity, header.sent_ns, reading.flags)
+                        self._datagrams.send(answer, header.step, header.sim_time_ns, to=sender)
+                else:
+                    self.counts['unexpected'] += 1
+        return self.responder.held
+
+    def close(self) -> None:
+        self._datagrams.close()
+
+
+class TopicRigServer:
+    """The emulated rig on the controller topics (catenary_sim.hil.links) of any transport."""
+
+    def __init__(self, responder: RigResponder, transport: Transport, topics: dict[str, str], exchange_ns: int,
+                 frame_id: str = 'load_cell'):
+        """``exchange_ns``: the exchange step in ns, to tell the step of a command from its time."""
+        self.responder = responder
+        self.exchange_ns = exchange_ns
+        self.frame_id = frame_id
+        self.counts = {'malformed': 0}
+        self._publish = transport.publisher(topics['measurement'], WRENCH_STAMPED)
+        transport.subscribe(topics['command'], FLOAT64_MULTI_ARRAY, self._on_command)
+        transport.subscribe(topics['hold'], STRING, lambda message: self.responder.on_hold(message.data))
+
+    def _on_command(self, message: Any) -> None:
+        if len(message.data) != 3 or not all(math.isfinite(v) for v in message.data):
+            self.counts['malformed'] += 1
+            return
+        position, velocity, seconds = (float(v) for v in message.data)
+        stamp = round(seconds * 1e9)
+        if stamp % self.exchange_ns:
+            self.counts['malformed'] += 1      # not the time of a step
+            return
+        reading = self.responder.on_command(stamp // self.exchange_ns, position, velocity)
+        if reading is not None:
+            self._publish(wrench_message(reading.force, stamp, self.frame_id))
+
+
+
+def attach_emulated_rig(index: int, pantograph: PantographDynamics, settings: RigSettings, relay: RelaySettings,
+                        transport: Transport, exchange_step: float) -> TopicRigServer:
+    """An emulated rig for pantograph ``index`` on the relay's controller topics of ``transport``."""
+    topics = {kind: name.format(index=index) for kind, name in (
+        ('command', relay.command_topic), ('measurement', relay.measurement_topic), ('hold', relay.hold_topic))}
+    rig = EmulatedRig(pantograph, settings, exchange_step)
+    return TopicRigServer(RigResponder(rig), transport, topics, exchange_step_ns(exchange_step))
