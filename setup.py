@@ -38,6 +38,7 @@ setup(
             'catenary-sim = catenary_sim.cli:main',
             'catenary_node = catenary_sim.cli.nodes:catenary_node_main',
             'pantograph_node = catenary_sim.cli.nodes:pantograph_node_main',
+            'rig_emulator_node = catenary_sim.cli.hil:rig_emulator_node_main',
         ],
     },
 )

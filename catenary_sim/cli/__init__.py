@@ -6,10 +6,12 @@ import sys
 from collections.abc import Sequence
 
 from catenary_sim import __version__
-from catenary_sim.cli import analytic, analyze, figures, modal, nodes, play, run, statics, validate
+from catenary_sim.cli import analytic, analyze, figures, hil, modal, nodes, play, run, statics, validate
 from catenary_sim.cli.errors import USER_ERRORS
+from catenary_sim.cli.nodes import SAFE_HOLD_EXIT
+from catenary_sim.nodes.catenary import SafeHoldError
 
-SUBCOMMANDS = (run, nodes, analyze, play, validate, figures, statics, modal, analytic)
+SUBCOMMANDS = (run, nodes, hil, analyze, play, validate, figures, statics, modal, analytic)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -34,6 +36,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         return int(args.run(args) or 0)
+    except SafeHoldError as error:
+        print(f'catenary-sim: safe hold: {error}', file=sys.stderr)
+        return SAFE_HOLD_EXIT
     except USER_ERRORS as error:
         print(f'catenary-sim: {error}', file=sys.stderr)
         return 2

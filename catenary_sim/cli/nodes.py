@@ -22,10 +22,16 @@ from catenary_sim.cli.errors import USER_ERRORS
 from catenary_sim.cli.run import ProgressLine, add_run_options, default_directory, format_summary, \
     interrupt_on_sigterm, settings_from_args
 from catenary_sim.config import DEFAULT_SCENARIO, load_scenario
-from catenary_sim.nodes.remote import PeerSilent, serve_catenary, serve_pantograph
+from catenary_sim.cli.hil import add_relay_options, add_rig_options, relay_arguments, relay_from_args, \
+    rig_arguments
+from catenary_sim.nodes.catenary import SafeHoldError
+from catenary_sim.nodes.relay import RelayNode
+from catenary_sim.nodes.remote import serve_catenary, serve_pantograph
 
 DEFAULT_TIMEOUT = 5.0
 """s a peer may stay silent during a run."""
+SAFE_HOLD_EXIT = 3
+"""Exit status of a node whose run was stopped by a safe hold."""
 DEFAULT_STARTUP_TIMEOUT = 30.0
 """s to wait for every expected peer before the first step."""
 
@@ -38,7 +44,7 @@ def domain_id(text: str) -> int:
     return value
 
 
-def _common(parser: argparse.ArgumentParser) -> None:
+def common_node_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--scenario', default=DEFAULT_SCENARIO, help='scenario file or shipped name')
     parser.add_argument('--speed', type=float, metavar='KMH', help="train speed in km/h (default: the scenario's)")
     parser.add_argument('--pantographs', type=int, metavar='N', help="number of pantographs (default: the "
@@ -62,16 +68,17 @@ def _common(parser: argparse.ArgumentParser) -> None:
 
 def _catenary_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog='catenary_node', description='The catenary node over Cyclone DDS.')
-    _common(parser)
+    common_node_options(parser)
     parser.add_argument('--out', type=Path, metavar='DIR', help='bag directory to create')
     return parser
 
 
 def _pantograph_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog='pantograph_node', description='One pantograph node over Cyclone DDS.')
-    _common(parser)
+    common_node_options(parser)
     parser.add_argument('--index', type=int, default=0, help='which pantograph (0 leads); namespace '
                                                                '/pantograph_<index>')
+    add_relay_options(parser)
     return parser
 
 
@@ -85,7 +92,7 @@ def _rclpy_available() -> bool:
     return True
 
 
-def _parse(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> tuple[argparse.Namespace, list[str]]:
+def parse_node_args(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> tuple[argparse.Namespace, list[str]]:
     """Flags, with ROS arguments (--ros-args ...) set aside for rclpy; refused with a reason without ROS."""
     argv = list(sys.argv[1:] if argv is None else argv)
     if '--ros-args' in argv and not _rclpy_available():
@@ -98,7 +105,7 @@ def _parse(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> tuple
     return parser.parse_args(flags), argv
 
 
-def _transport(args: argparse.Namespace, argv: list[str], node_name: str) -> Any:
+def node_transport(args: argparse.Namespace, argv: list[str], node_name: str) -> Any:
     """The transport the flags ask for; under ROS its node's parameters override the flags of the same name."""
     use_ros = args.transport == 'ros' or (args.transport == 'auto' and _rclpy_available())
     if not use_ros:
@@ -115,12 +122,16 @@ def _transport(args: argparse.Namespace, argv: list[str], node_name: str) -> Any
     return transport
 
 
-def _guarded(run: Callable[[], int], name: str) -> int:
-    """Run a node's body: bad input and faults in one line (exit 2), interruption exit 130."""
+def guarded(run: Callable[[], int], name: str) -> int:
+    """Run a node's body: bad input and faults in one line (exit 2), a safe hold exit 3, interruption
+    exit 130."""
     interrupt_on_sigterm()
     try:
         return run()
-    except (*USER_ERRORS, PeerSilent, TimeoutError, ValueError, OSError) as error:
+    except SafeHoldError as error:
+        print(f'{name}: safe hold: {error}', file=sys.stderr)
+        return SAFE_HOLD_EXIT
+    except (*USER_ERRORS, TimeoutError, ValueError, OSError) as error:
         print(f'{name}: {error}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:
@@ -130,10 +141,10 @@ def _guarded(run: Callable[[], int], name: str) -> int:
 
 def catenary_node_main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``catenary_node``."""
-    args, argv = _parse(_catenary_parser(), argv)
+    args, argv = parse_node_args(_catenary_parser(), argv)
 
     def run() -> int:
-        transport = _transport(args, argv, 'catenary_node')
+        transport = node_transport(args, argv, 'catenary_node')
         scenario = load_scenario(args.scenario)
         settings = settings_from_args(scenario, args)
         directory = args.out or default_directory(scenario.name, settings)
@@ -143,30 +154,38 @@ def catenary_node_main(argv: Sequence[str] | None = None) -> int:
                                     progress, args.real_time)
         finally:
             progress.done()
+            transport.flush()            # a safe hold must reach the pantographs
             transport.close()
         print(format_summary(result.summary))
         print(f'wrote {result.directory} (rosbag2 + summary.json)')
         return 0 if result.summary['complete'] else 130
 
-    return _guarded(run, 'catenary_node')
+    return guarded(run, 'catenary_node')
 
 
 def pantograph_node_main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``pantograph_node``."""
-    args, argv = _parse(_pantograph_parser(), argv)
+    args, argv = parse_node_args(_pantograph_parser(), argv)
 
     def run() -> int:
-        transport = _transport(args, argv, 'pantograph_node')
+        transport = node_transport(args, argv, 'pantograph_node')
         scenario = load_scenario(args.scenario)
+        relay = relay_from_args(args)
         try:
             node = serve_pantograph(scenario, settings_from_args(scenario, args), args.index, transport,
-                                    args.timeout, args.startup_timeout)
+                                    args.timeout, args.startup_timeout, relay)
         finally:
             transport.close()
-        print(f'pantograph_{args.index}: answered {node.expected_step} steps; dropped {node.counts}')
+        if isinstance(node, RelayNode):
+            print(f'pantograph_{args.index} (relay {args.relay}): {json.dumps(node.summary())}')
+        else:
+            print(f'pantograph_{args.index}: answered {node.expected_step} steps; dropped {node.counts}')
+        if node.held is not None:
+            print(f'pantograph_{args.index}: safe hold: {node.held}', file=sys.stderr)
+            return SAFE_HOLD_EXIT
         return 0
 
-    return _guarded(run, 'pantograph_node')
+    return guarded(run, 'pantograph_node')
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -174,7 +193,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         'launch', help='start catenary_node and N pantograph_node processes over DDS (loopback)',
         description='Start one catenary_node and N pantograph_node processes lock-stepped over Cyclone DDS '
                     '(bound to loopback by default), wait for them and print the summary. Ctrl-C stops all of '
-                    'them; the catenary node closes its bag.')
+                    'them; the catenary node closes its bag. With --relay the pantograph nodes relay to '
+                    'controllers; with --emulate-rig as well, an emulated rig per pantograph is started.')
     parser.add_argument('config', nargs='?', default=DEFAULT_SCENARIO, help='scenario file or shipped name')
     parser.add_argument('--speed', type=float, metavar='KMH')
     parser.add_argument('--pantographs', type=int, metavar='N')
@@ -185,7 +205,18 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument('--dds-config', type=Path, metavar='XML', help='Cyclone DDS configuration file')
     parser.add_argument('--timeout', type=float, default=DEFAULT_TIMEOUT, metavar='S')
     parser.add_argument('--out', type=Path, metavar='DIR')
+    add_relay_options(parser)
+    parser.add_argument('--emulate-rig', action='store_true',
+                        help='with --relay: start an emulated rig (catenary-sim rig-emulator) per pantograph')
+    add_rig_options(parser)
     parser.set_defaults(run=launch)
+
+
+def rig_process_arguments(args: argparse.Namespace) -> list[str]:
+    """The flags of a launch's rig-emulator processes: the relay's interface, address and topics."""
+    return ['--interface', args.relay, '--listen', args.rig, '--command-topic', args.command_topic,
+            '--measurement-topic', args.measurement_topic, '--hold-topic', args.hold_topic,
+            *rig_arguments(args)]
 
 
 def node_arguments(args: argparse.Namespace) -> list[str]:
@@ -218,9 +249,14 @@ def launch(args: argparse.Namespace) -> int:
         raise FileExistsError(f'--out: {directory} exists; a run writes a new directory')
     common = node_arguments(args)
     python = [sys.executable, '-m', 'catenary_sim.nodes']
-    processes = [subprocess.Popen(python + ['pantograph', *common, '--index', str(i)])
+    if args.emulate_rig and args.relay is None:
+        raise ValueError('--emulate-rig: needs --relay udp or --relay topics (the rigs answer a relay)')
+    rigs = [subprocess.Popen(python + ['rig', *common, *rig_process_arguments(args), '--index', str(i)])
+            for i in range(settings.pantographs)] if args.emulate_rig else []
+    processes = [subprocess.Popen(python + ['pantograph', *common, *relay_arguments(args), '--index', str(i)])
                  for i in range(settings.pantographs)]
     processes.insert(0, subprocess.Popen(python + ['catenary', *common, '--out', str(directory)]))
+    processes += rigs
     try:
         while processes[0].poll() is None:          # the catenary decides when the run is over
             time.sleep(0.1)
@@ -231,7 +267,9 @@ def launch(args: argparse.Namespace) -> int:
     summary_file = Path(directory) / 'summary.json'
     if summary_file.is_file():
         summary = json.loads(summary_file.read_text())
-        print(f"launch: catenary_node exit {codes[0]}, pantograph_node exits {codes[1:]}; "
+        count = settings.pantographs
+        rig_codes = f', rig_emulator exits {codes[1 + count:]}' if rigs else ''
+        print(f"launch: catenary_node exit {codes[0]}, pantograph_node exits {codes[1:1 + count]}{rig_codes}; "
               f"{'complete' if summary['complete'] else 'INCOMPLETE: ' + str(summary['reason'])}")
     return max(codes)
 

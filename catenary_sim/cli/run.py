@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import signal
 import sys
 import time
@@ -11,6 +12,9 @@ from typing import Any
 from catenary_sim.config import DEFAULT_SCENARIO, load_scenario
 from catenary_sim.dynamics import DEFAULT_MODAL_FMAX
 from catenary_sim.pantograph import CONTACT_MODELS
+from catenary_sim.nodes.catenary import SafeHoldError
+from catenary_sim.nodes.relay import RelaySettings
+from catenary_sim.rig import RigSettings
 from catenary_sim.runner import RunResult, run_in_process
 from catenary_sim.simulation import DEFAULT_EXCHANGE_STEP, RunSettings
 from catenary_sim.steppers import STEPPERS
@@ -51,6 +55,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     add_run_options(parser)
     parser.add_argument('--out', type=Path, metavar='DIR',
                         help='bag directory to create (default: out/<scenario>-<speed>kmh-<stepper>[-N])')
+    from catenary_sim.cli.hil import add_relay_options, add_rig_options
+    add_relay_options(parser)
+    parser.add_argument('--emulate-rig', action='store_true',
+                        help='with --relay topics: an emulated rig per pantograph in this process')
+    add_rig_options(parser)
     parser.set_defaults(run=run)
 
 
@@ -104,13 +113,14 @@ def interrupt_on_sigterm() -> None:
     signal.signal(signal.SIGTERM, handler)
 
 
-def execute(scenario: Any, settings: RunSettings, directory: Path | None, real_time: bool = False) -> RunResult:
+def execute(scenario: Any, settings: RunSettings, directory: Path | None, real_time: bool = False,
+            relay: RelaySettings | None = None, rig: RigSettings | None = None) -> RunResult:
     """Run with progress on stderr (bad settings raise errors that ``catenary-sim`` reports in a line)."""
     directory = directory or default_directory(scenario.name, settings)
     progress = ProgressLine(f'{scenario.name} {settings.speed / KMH:.0f} km/h')
     interrupt_on_sigterm()
     try:
-        return run_in_process(scenario, settings, directory, progress, real_time)
+        return run_in_process(scenario, settings, directory, progress, real_time, relay, rig)
     finally:
         progress.done()
 
@@ -143,6 +153,8 @@ def format_summary(summary: dict[str, Any]) -> str:
             if timing['paced'] else 'as fast as possible; '
         lines.append(f"{paced}loop latency p50 {timing['latency_p50_ms']:.3f} ms, p99 "
                      f"{timing['latency_p99_ms']:.3f} ms, max {timing['latency_max_ms']:.3f} ms")
+    if summary.get('safe_hold'):
+        lines.append(f"SAFE HOLD: {summary['safe_hold']}")
     state = 'complete' if summary['complete'] else f"INCOMPLETE ({summary['reason']}) at step " \
                                                    f"{summary['stopped_at_step']}"
     lines.append(f"{state}: {summary['exchange_steps']} exchange steps, wall {summary['wall_s']:.2f} s "
@@ -151,8 +163,18 @@ def format_summary(summary: dict[str, Any]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from catenary_sim.cli.hil import relay_from_args, rig_from_args
     scenario = load_scenario(args.config)
-    result = execute(scenario, settings_from_args(scenario, args), args.out, args.real_time)
+    settings = settings_from_args(scenario, args)
+    relay = relay_from_args(args)
+    rig = rig_from_args(args, settings.exchange_step) if args.emulate_rig else None
+    directory = args.out or default_directory(scenario.name, settings)
+    try:
+        result = execute(scenario, settings, directory, args.real_time, relay, rig)
+    except SafeHoldError:
+        print(format_summary(json.loads((Path(directory) / 'summary.json').read_text())))
+        print(f'wrote {directory} (rosbag2 + summary.json)')
+        raise
     print(format_summary(result.summary))
     print(f'wrote {result.directory} (rosbag2 + summary.json)')
     return 0 if result.summary['complete'] else 130

@@ -1,7 +1,9 @@
-"""``python -m catenary_sim.nodes catenary|pantograph [flags]``: a node process (used by catenary-sim launch)."""
+"""``python -m catenary_sim.nodes catenary|pantograph|rig [flags]``: a node process (used by catenary-sim
+launch)."""
 import sys
 
+from catenary_sim.cli.hil import rig_emulator_node_main
 from catenary_sim.cli.nodes import catenary_node_main, pantograph_node_main
 
 role, rest = sys.argv[1], sys.argv[2:]
-sys.exit({'catenary': catenary_node_main, 'pantograph': pantograph_node_main}[role](rest))
+sys.exit({'catenary': catenary_node_main, 'pantograph': pantograph_node_main, 'rig': rig_emulator_node_main}[role](rest))

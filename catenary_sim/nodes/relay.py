@@ -6,7 +6,8 @@ by the actuator's delay when compensation is on); the controller's measurement *
 is step k's ContactForce. A measurement for another step is stale, early or a duplicate: counted, never
 applied. The lock-step is kept: the catenary waits for that answer as it waits for a model's.
 
-The relay's watchdog: a command unanswered for ``timeout`` s asks the catenary for a safe hold (and holds
+An unanswered command is sent again every RESEND s (the protocol makes that harmless: a controller answers
+a repeated step with the same measurement). The relay's watchdog: a command unanswered for ``timeout`` s asks the catenary for a safe hold (and holds
 the controller). A safe hold from the catenary, and the end of the run, go to the controller as a hold at
 the last commanded position.
 """
@@ -30,6 +31,8 @@ from catenary_sim.pantograph import ContactState
 from catenary_sim.transport import Transport
 
 
+RESEND = 0.1
+"""s after which an unanswered command is sent again (the controller answers a repeated step again)."""
 INTERFACES = ('udp', 'topics')
 DEFAULT_TOPICS = {'command': '/pantograph_{index}/rig/command', 'measurement': '/pantograph_{index}/rig/wrench',
                   'hold': '/pantograph_{index}/rig/hold'}
@@ -60,11 +63,12 @@ class RelayNode(PantographEndpoint):
         self.timeout = timeout
         self.compensator = compensator
         self.counts.update({'awaiting_controller': 0, 'stale_measurement': 0, 'early_measurement': 0,
-                            'duplicate_measurement': 0, 'negative_force': 0})
+                            'duplicate_measurement': 0, 'negative_force': 0, 'commands_resent': 0})
         self.latencies: list[float] = []
         """s from sending each command to its measurement."""
         self._pending: Any = None
-        self._sent = 0.0
+        self._sent = self._resent = 0.0
+        self._command: tuple[int, int, float, float] = (0, 0, 0.0, 0.0)
         self._commanded = math.nan
         self._hold_sent = False
         link.on_measurement = self.on_measurement
@@ -83,8 +87,10 @@ class RelayNode(PantographEndpoint):
     def _respond(self, uplift: Any) -> None:
         height, velocity = (uplift.height, uplift.velocity) if self.compensator is None else \
             self.compensator.command(uplift.height)
-        self._pending, self._sent, self._commanded = uplift, time.perf_counter(), height
-        self.link.send_command(uplift.step, m.time_ns(uplift.header.stamp), height, velocity)
+        self._pending, self._commanded = uplift, height
+        self._sent = self._resent = time.perf_counter()
+        self._command = (uplift.step, m.time_ns(uplift.header.stamp), height, velocity)
+        self.link.send_command(*self._command)
 
     def on_measurement(self, step: int, measurement: p.Measurement) -> None:
         """The controller's answer: step k's contact force if it answers step k, once."""
@@ -106,9 +112,17 @@ class RelayNode(PantographEndpoint):
         self._answer(pending, ContactState(force, force > 0, measurement.head_height, measurement.head_velocity))
 
     def service(self, timeout: float) -> None:
-        """Let the link deliver for up to ``timeout`` s; the watchdog on the controller."""
+        """Let the link deliver for up to ``timeout`` s; send an unanswered command again every RESEND s
+        (a rig that was not listening yet, a lost datagram); the watchdog on the controller."""
         self.link.poll(timeout)
-        if self._pending is not None and self.held is None and time.perf_counter() - self._sent > self.timeout:
+        if self._pending is None or self.held is not None:
+            return
+        now = time.perf_counter()
+        if now - self._resent > RESEND:
+            self._resent = now
+            self.counts['commands_resent'] += 1
+            self.link.send_command(*self._command)
+        if now - self._sent > self.timeout:
             reason = (f'controller silent for {self.timeout:g} s at step {self._pending.step} '
                       f'(t = {m.time_ns(self._pending.header.stamp) * 1e-9:.3f} s)')
             self.request_hold('controller silent', reason)

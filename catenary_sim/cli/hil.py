@@ -1,0 +1,207 @@
+"""Command-line options of the HIL relay and the emulated rig, and ``catenary-sim rig-emulator``.
+
+The relay options go to ``catenary-sim run``, ``catenary-sim launch`` and ``pantograph_node``; the rig
+options to ``rig-emulator`` (and to ``run --emulate-rig``). All values SI: s, Hz, m, m/s, N, kg.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import threading
+from collections.abc import Sequence
+
+from catenary_sim.hil.links import DEFAULT_RIG_PORT, LOOPBACK, parse_address
+from catenary_sim.nodes.relay import DEFAULT_TOPICS, INTERFACES, RelaySettings, relay_problems
+from catenary_sim.rig import RigSettings, check_rig_settings
+
+DEFAULT_CONTROLLER_TIMEOUT = 1.0
+"""s a controller may leave a command unanswered before the safe hold."""
+DEFAULT_IDLE_TIMEOUT = 60.0
+"""s the rig emulator waits for commands before it gives up."""
+
+
+def add_relay_options(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group('relay to a controller (HIL)')
+    group.add_argument('--relay', choices=INTERFACES,
+                       help='pantographs are controllers reached over the rig UDP protocol or ROS topics '
+                            '(default: the scenario\'s pantograph model)')
+    group.add_argument('--rig', default=f'{LOOPBACK}:{DEFAULT_RIG_PORT}', metavar='HOST:PORT',
+                       help=f'udp: pantograph 0\'s rig (pantograph i at PORT + i; default {LOOPBACK}:'
+                            f'{DEFAULT_RIG_PORT}, loopback)')
+    group.add_argument('--command-topic', default=DEFAULT_TOPICS['command'], metavar='NAME',
+                       help='topics: std_msgs/Float64MultiArray commands ({index}: the pantograph index)')
+    group.add_argument('--measurement-topic', default=DEFAULT_TOPICS['measurement'], metavar='NAME',
+                       help='topics: geometry_msgs/WrenchStamped measurements')
+    group.add_argument('--hold-topic', default=DEFAULT_TOPICS['hold'], metavar='NAME',
+                       help='topics: std_msgs/String hold reasons')
+    group.add_argument('--controller-timeout', type=float, default=DEFAULT_CONTROLLER_TIMEOUT, metavar='S',
+                       help=f'a command unanswered this long stops the run with a safe hold (default '
+                            f'{DEFAULT_CONTROLLER_TIMEOUT:g} s)')
+    group.add_argument('--compensate-delay', type=float, metavar='S',
+                       help="compensate an actuator delay of S seconds (prediction and force correction)")
+    group.add_argument('--no-force-correction', action='store_true',
+                       help='with --compensate-delay: prediction only')
+    group.add_argument('--rig-contact-stiffness', type=float, metavar='N_PER_M',
+                       help="the rig's contact stiffness for the force correction (default: the scenario's)")
+
+
+def relay_from_args(args: argparse.Namespace) -> RelaySettings | None:
+    """The relay settings the flags ask for, None without --relay; ValueError naming a bad value."""
+    if getattr(args, 'relay', None) is None:
+        return None
+    settings = RelaySettings(args.relay, parse_address(args.rig), args.command_topic, args.measurement_topic,
+                             args.hold_topic, args.controller_timeout, args.compensate_delay,
+                             not args.no_force_correction, args.rig_contact_stiffness)
+    problems = relay_problems(settings)
+    if problems:
+        raise ValueError('; '.join(problems))
+    return settings
+
+
+def relay_arguments(args: argparse.Namespace) -> list[str]:
+    """The relay flags again, for a node process."""
+    if args.relay is None:
+        return []
+    flags = ['--relay', args.relay, '--rig', args.rig, '--command-topic', args.command_topic,
+             '--measurement-topic', args.measurement_topic, '--hold-topic', args.hold_topic,
+             '--controller-timeout', repr(args.controller_timeout)]
+    if args.compensate_delay is not None:
+        flags += ['--compensate-delay', repr(args.compensate_delay)]
+    if args.no_force_correction:
+        flags.append('--no-force-correction')
+    if args.rig_contact_stiffness is not None:
+        flags += ['--rig-contact-stiffness', repr(args.rig_contact_stiffness)]
+    return flags
+
+
+RIG_FLAGS = ('delay', 'bandwidth', 'order', 'damping_ratio', 'stroke', 'max_velocity', 'max_force', 'moving_mass',
+             'noise', 'seed')
+
+
+def add_rig_options(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group('emulated rig (SI units)')
+    group.add_argument('--delay', type=float, default=0.0, metavar='S',
+                       help='pure delay of the actuator, a whole number of exchange steps (default 0)')
+    group.add_argument('--bandwidth', type=float, metavar='HZ', help='servo bandwidth (default: ideal tracking)')
+    group.add_argument('--order', type=int, default=1, choices=(1, 2), help='1: first-order lag; 2: second-order '
+                                                                           'servo (default 1)')
+    group.add_argument('--damping-ratio', type=float, default=0.7, metavar='ZETA', help='of the second-order servo')
+    group.add_argument('--stroke', type=float, nargs=2, metavar=('LOW', 'HIGH'),
+                       help='actuator stroke, m, in the wire-height frame')
+    group.add_argument('--max-velocity', type=float, metavar='M_PER_S', help='actuator velocity limit')
+    group.add_argument('--max-force', type=float, metavar='N', help='actuator force limit (second order)')
+    group.add_argument('--moving-mass', type=float, default=5.0, metavar='KG', help='actuator moving mass (default 5)')
+    group.add_argument('--noise', type=float, default=0.0, metavar='N', help='load-cell noise, standard deviation')
+    group.add_argument('--seed', type=int, default=0, help='of the load-cell noise (default 0)')
+
+
+def rig_from_args(args: argparse.Namespace, exchange_step: float) -> RigSettings:
+    """The rig settings of the flags; ValueError naming every bad value."""
+    values = {name: getattr(args, name) for name in RIG_FLAGS}
+    values['stroke'] = tuple(values['stroke']) if values['stroke'] else None
+    settings = RigSettings(**values)
+    problems = check_rig_settings(settings, exchange_step)
+    if problems:
+        raise ValueError('; '.join(problems))
+    return settings
+
+
+def rig_arguments(args: argparse.Namespace) -> list[str]:
+    """The rig flags again, for a rig-emulator process."""
+    flags = []
+    for name in RIG_FLAGS:
+        value = getattr(args, name)
+        if value is not None:
+            flag = f'--{name.replace("_", "-")}'
+            flags += [flag, *map(repr, value)] if isinstance(value, list) else [flag, repr(value)]
+    return flags
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    parser = subparsers.add_parser(
+        'rig-emulator', help='an emulated HIL rig answering a relay over UDP (loopback) or ROS topics',
+        description='An emulated rig: an actuator with delay, bandwidth and stroke/velocity/force saturation, '
+                    "the scenario's pantograph behind it and a load cell with seeded noise. It answers one run's "
+                    'commands from a relay (pantograph_node --relay, catenary-sim run --relay) until a hold.')
+    fill_rig_parser(parser)
+    parser.set_defaults(run=rig_emulator)
+
+
+def fill_rig_parser(parser: argparse.ArgumentParser) -> None:
+    from catenary_sim.cli.nodes import common_node_options
+
+    common_node_options(parser)
+    parser.add_argument('--interface', choices=INTERFACES, default='udp', help='udp (default) or topics')
+    parser.add_argument('--index', type=int, default=0, help='the pantograph it stands for (UDP port + index; '
+                                                             'topic names)')
+    parser.add_argument('--listen', default=f'{LOOPBACK}:{DEFAULT_RIG_PORT}', metavar='HOST:PORT',
+                        help=f'udp: where to listen for pantograph 0 (default {LOOPBACK}:{DEFAULT_RIG_PORT}; port 0: '
+                             'any free port, printed)')
+    parser.add_argument('--command-topic', default=DEFAULT_TOPICS['command'], metavar='NAME')
+    parser.add_argument('--measurement-topic', default=DEFAULT_TOPICS['measurement'], metavar='NAME')
+    parser.add_argument('--hold-topic', default=DEFAULT_TOPICS['hold'], metavar='NAME')
+    parser.add_argument('--idle-timeout', type=float, default=DEFAULT_IDLE_TIMEOUT, metavar='S',
+                        help=f'give up when no command comes for this long (default {DEFAULT_IDLE_TIMEOUT:g} s)')
+    add_rig_options(parser)
+
+
+def rig_emulator(args: argparse.Namespace, stop: threading.Event | None = None, ros_argv: Sequence[str] = ()
+                 ) -> int:
+    """Serve one run's commands until a hold (or ``stop``); ``ros_argv``: ROS arguments for rclpy."""
+    from catenary_sim.cli.nodes import node_transport
+    from catenary_sim.cli.run import settings_from_args
+    from catenary_sim.config import load_scenario
+    from catenary_sim.dynamics import exchange_step_ns
+    from catenary_sim.nodes.rig import RigResponder, TopicRigServer, UdpRigServer
+    from catenary_sim.rig import EmulatedRig
+    from catenary_sim.simulation import make_pantographs
+
+    scenario = load_scenario(args.scenario)
+    settings = settings_from_args(scenario, args)
+    rig_settings = rig_from_args(args, settings.exchange_step)
+    pantograph = make_pantographs(scenario, settings)[0]
+    responder = RigResponder(EmulatedRig(pantograph, rig_settings, settings.exchange_step))
+    label = f'rig-emulator {args.index}'
+    if args.interface == 'udp':
+        host, port = parse_address(args.listen)
+        server = UdpRigServer(responder, (host, port + args.index if port else 0))
+        print(f'{label}: listening on udp {server.address[0]}:{server.address[1]}', flush=True)
+        try:
+            reason = server.serve(stop, args.idle_timeout)
+        finally:
+            server.close()
+        rejected = server.counts
+    else:
+        transport = node_transport(args, list(ros_argv), 'rig_emulator')
+        topics = {kind: getattr(args, f'{kind}_topic').format(index=args.index)
+                  for kind in ('command', 'measurement', 'hold')}
+        server_topics = TopicRigServer(responder, transport, topics, exchange_step_ns(settings.exchange_step))
+        transport.announce('rig_emulator', f'/pantograph_{args.index}')
+        print(f'{label}: on topics {topics["command"]} -> {topics["measurement"]}', flush=True)
+        try:
+            idle = 0.0
+            while responder.held is None and not (stop is not None and stop.is_set()):
+                idle = 0.0 if transport.spin_once(timeout=0.1) else idle + 0.1
+                if idle > args.idle_timeout:
+                    raise TimeoutError(f'{label}: no command for {args.idle_timeout:g} s')
+            transport.flush()
+        finally:
+            transport.close()
+        reason, rejected = responder.held, server_topics.counts
+    print(f'{label}: answered {responder.expected_step} steps; hold: {reason}; dropped {responder.counts}; '
+          f'rejected {rejected}', flush=True)
+    return 0
+
+
+def rig_emulator_node_main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``rig_emulator_node`` (``ros2 run catenary_sim rig_emulator_node``)."""
+    from catenary_sim.cli.nodes import guarded, parse_node_args
+
+    parser = argparse.ArgumentParser(prog='rig_emulator_node', description='An emulated HIL rig.')
+    fill_rig_parser(parser)
+    args, argv = parse_node_args(parser, argv)
+    return guarded(lambda: rig_emulator(args, ros_argv=argv), 'rig_emulator_node')
+
+
+if __name__ == '__main__':
+    sys.exit(rig_emulator_node_main())
