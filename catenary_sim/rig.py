@@ -21,8 +21,9 @@ from catenary_sim.hil.protocol import FORCE_SATURATED, IN_CONTACT, STROKE_SATURA
     Measurement
 from catenary_sim.pantograph import PantographDynamics
 
-SUBSTEPS_PER_PERIOD = 40
-"""Actuator sub-steps per period of its bandwidth (explicit integration, well inside its stability)."""
+SUBSTEP_ANGLE = 0.025
+"""rad: the actuator's sub-step is at most this over its angular bandwidth 2π f (the first-order lag is
+integrated exactly per sub-step, the second-order servo by semi-implicit Euler)."""
 
 
 @dataclass(frozen=True)
@@ -101,7 +102,7 @@ class Actuator:
         if settings.bandwidth is None:
             self.substeps = 1
         else:
-            self.substeps = max(1, math.ceil(exchange_step * settings.bandwidth * SUBSTEPS_PER_PERIOD))
+            self.substeps = max(1, math.ceil(exchange_step * 2 * math.pi * settings.bandwidth / SUBSTEP_ANGLE))
         self._omega = 2 * math.pi * settings.bandwidth if settings.bandwidth else math.inf
 
     def command(self, position: float, velocity: float, contact_force: float) -> None:
@@ -122,8 +123,9 @@ class Actuator:
 
     def _substep(self, target: float, contact_force: float, dt: float) -> None:
         s, w = self.settings, self._omega
-        if s.order == 1:
-            self.velocity = self._limit_velocity(w * (target - self.position))
+        if s.order == 1:       # exact over the sub-step: x → target + (x − target)·e^(−ω dt)
+            move = (target - self.position) * -math.expm1(-w * dt)
+            self.velocity = self._limit_velocity(move / dt)
         else:
             acceleration = w * w * (target - self.position) - 2 * s.damping_ratio * w * self.velocity
             if s.max_force is not None:

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import dataclasses
+import os
 
 import pytest
 
@@ -24,3 +25,14 @@ def with_spans(scenario: Scenario, spans: int) -> Scenario:
     central = spans // 2 + 1
     line = dataclasses.replace(scenario.line, spans=spans, analysis_spans=(central, central))
     return dataclasses.replace(scenario, line=line)
+
+
+DOMAIN_BASE = 20 + os.getpid() % 66
+"""DDS domain ids of this test run: DOMAIN_BASE + 0 … 13 (≤ 98: outside the ephemeral port range), apart
+from other runs."""
+
+
+def dds_domain(offset: int) -> int:
+    """The DDS domain id ``offset`` (0 … 13) of this test run."""
+    assert 0 <= offset <= 13
+    return DOMAIN_BASE + offset

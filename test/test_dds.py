@@ -11,6 +11,8 @@ import time
 import numpy as np
 import pytest
 
+from conftest import dds_domain
+
 from catenary_sim import messages as m
 from catenary_sim.recording import read_bag
 from catenary_sim.runner import run_in_process
@@ -18,8 +20,8 @@ from catenary_sim.simulation import RunSettings
 from catenary_sim.transport.dds import DdsTransport, dds_topic, dds_type_name
 
 NODES = [sys.executable, '-m', 'catenary_sim.nodes']
-BASE = 20 + os.getpid() % 70
-"""DDS domain ids of this test run: BASE + 0 … 9 (≤ 98: outside the ephemeral port range), apart from other runs."""
+BASE = dds_domain(0)
+"""DDS domain ids of these tests: BASE + 0 … 9 (conftest.dds_domain)."""
 
 
 def _rclpy_imports() -> bool:
@@ -127,7 +129,7 @@ def test_a_killed_pantograph_stops_the_catenary_with_a_named_fault(tmp_path, tra
     killed_at = time.monotonic()
     _, error = catenary.communicate(timeout=60)
     assert time.monotonic() - killed_at < 2 + 3  # within its 2 s timeout, plus shutdown
-    assert catenary.returncode == 2 and 'pantograph_0 silent for 2 s at step' in error
+    assert catenary.returncode == 3 and 'safe hold: pantograph_0 silent for 2 s at step' in error
     summary = json.loads((tmp_path / 'killed' / 'summary.json').read_text())
     assert summary['complete'] is False
     assert 'pantograph_0 silent for 2 s at step' in summary['reason']

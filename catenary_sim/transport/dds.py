@@ -220,7 +220,10 @@ class DdsTransport:
     def flush(self, timeout: float = 1.0) -> None:
         """Wait until what was published has been acknowledged (reliable QoS), before exiting."""
         for writer in self._writers.values():
-            writer.wait_for_acks(duration(seconds=timeout))
+            try:
+                writer.wait_for_acks(duration(seconds=timeout))
+            except AttributeError:   # cyclonedds 11.0.1 fails so where it means "timed out" (a reader is gone)
+                pass
 
     def close(self) -> None:
         self._waitset = None  # type: ignore[assignment]

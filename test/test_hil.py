@@ -1,0 +1,401 @@
+"""HIL: the rig UDP protocol, the relay to a controller (UDP and topics), the emulated rig, delay
+compensation and the safe hold."""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import threading
+import time
+import zlib
+
+import numpy as np
+import pytest
+from conftest import dds_domain
+
+from catenary_sim import messages as m
+from catenary_sim.hil import protocol as p
+from catenary_sim.hil.compensation import DelayCompensator
+from catenary_sim.hil.links import UdpControllerLink, command_message
+from catenary_sim.nodes.catenary import SafeHoldError, contact_force_topic, uplift_topic
+from catenary_sim.nodes.relay import RelayNode, RelaySettings
+from catenary_sim.nodes.rig import RigResponder, TopicRigServer, UdpRigServer
+from catenary_sim.pantograph import PantographDynamics
+from catenary_sim.recording import read_bag
+from catenary_sim.rig import Actuator, EmulatedRig, RigSettings, check_rig_settings
+from catenary_sim.runner import run_in_process
+from catenary_sim.simulation import RunSettings, make_pantographs
+from catenary_sim.transport.inprocess import InProcessTransport
+
+DT = 1e-3
+
+
+def _bag_series(directory):
+    collector, _ = read_bag(directory)
+    return collector.series(0, DT)
+
+
+def _short(scenario, **overrides):
+    """seed_tgv over its first 200 m: about 1 200 exchange steps."""
+    return RunSettings.from_scenario(scenario, end=200.0, **overrides)
+
+
+# --- the protocol -------------------------------------------------------------------------------------------
+
+def test_datagrams_have_the_documented_sizes_and_round_trip():
+    assert p.SIZES == {p.COMMAND: 56, p.MEASUREMENT: 88, p.HOLD: 120}
+    header = p.Header(p.MEASUREMENT, 7, 123456789012, 123456789012 * 1_000_000, 42)
+    for payload in (p.Command(-0.0123, 0.5), p.Measurement(169.25, -0.01, 0.02, -0.3, 99, p.IN_CONTACT),
+                    p.Hold(0.031, 1, 'contact force 700 N beyond the limit 600 N')):
+        header = dataclasses.replace(header, kind=p.kind_of(payload))
+        data = p.encode(header, payload)
+        assert len(data) == p.SIZES[header.kind]
+        assert p.decode(data) == (header, payload)
+
+
+def _corrupt_cases() -> dict[str, bytes]:
+    good = p.encode(p.Header(p.MEASUREMENT, 0, 0, 0, 0), p.Measurement(100.0, 0.0))
+    other_version = bytearray(good)
+    struct.pack_into('!H', other_version, 4, 2)
+    other_version[-4:] = struct.pack('!I', zlib.crc32(bytes(other_version[:-4])))
+    flipped = bytearray(good)
+    flipped[40] ^= 0xFF
+    return {'truncated': good[:50], 'malformed': b'RTPS' + good[4:], 'version': bytes(other_version),
+            'checksum': bytes(flipped)}
+
+
+@pytest.mark.parametrize('category', ['truncated', 'malformed', 'version', 'checksum'])
+def test_invalid_datagrams_are_rejected_with_their_category(category):
+    with pytest.raises(p.PacketError) as error:
+        p.decode(_corrupt_cases()[category])
+    assert error.value.category == category
+
+
+def test_the_relay_applies_only_the_measurement_of_the_current_step_over_udp():
+    # A stand-in rig socket sends the relay one valid answer among every kind of bad datagram: each bad one
+    # is counted under its reason, none reaches the catenary, the valid one does, once.
+    rig = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rig.bind(('127.0.0.1', 0))
+    transport = InProcessTransport()
+    link = UdpControllerLink(rig.getsockname())
+    relay = RelayNode(0, link, transport, timeout=10.0)
+    forces = []
+    transport.subscribe(contact_force_topic(0), m.CONTACT_FORCE, forces.append)
+    publish_uplift = transport.publisher(uplift_topic(0), m.UPLIFT)
+    for step in range(2):           # steps 0 and 1 answered properly
+        publish_uplift(m.message_class(m.UPLIFT)(header=m.header(step * 1_000_000, 'catenary'), step=step,
+                                                 position=10.0, height=0.001, velocity=0.0))
+        transport.spin_once()
+        _, sender = rig.recvfrom(100)
+        rig.sendto(p.encode(p.Header(p.MEASUREMENT, step, step, step * 1_000_000, 0), p.Measurement(50.0, 0.0)),
+                   sender)
+        relay.service(1.0)
+        transport.spin_once()
+    publish_uplift(m.message_class(m.UPLIFT)(header=m.header(2_000_000, 'catenary'), step=2, position=10.0,
+                                             height=0.001, velocity=0.0))
+    transport.spin_once()
+    _, sender = rig.recvfrom(100)
+
+    def answer(sequence: int, step: int, force: float) -> bytes:
+        return p.encode(p.Header(p.MEASUREMENT, sequence, step, step * 1_000_000, 0), p.Measurement(force, 0.0))
+
+    bad = [*_corrupt_cases().values(),
+           answer(0, 2, 666.0),                         # sequence older than the last: out of order
+           answer(1, 2, 666.0),                         # the last sequence again: duplicate
+           answer(5, 1, 666.0),                         # answers step 1 (stale)
+           answer(6, 3, 666.0),                         # answers step 3 (early)
+           p.encode(p.Header(p.COMMAND, 7, 2, 2_000_000, 0), p.Command(0.0, 0.0))]   # not a measurement
+    for data in bad:
+        rig.sendto(data, sender)
+    rig.sendto(answer(8, 2, 75.0), sender)
+    deadline = time.monotonic() + 5
+    while relay.awaiting and time.monotonic() < deadline:
+        relay.service(0.05)
+    transport.spin_once()
+    assert link.counts == {'truncated': 1, 'malformed': 1, 'version': 1, 'checksum': 1, 'duplicate': 1,
+                           'out_of_order': 1, 'unexpected': 1}
+    assert relay.counts['stale_measurement'] == 1 and relay.counts['early_measurement'] == 1
+    assert [(f.step, f.force) for f in forces] == [(0, 50.0), (1, 50.0), (2, 75.0)]
+    link.close()
+    rig.close()
+
+
+# --- the emulated rig ---------------------------------------------------------------------------------------
+
+def _actuator_response(settings: RigSettings, steps: int, target: float = 0.01) -> np.ndarray:
+    actuator = Actuator(settings, DT, 0.0, 0.0)
+    actuator.command(0.0, 0.0, 0.0)
+    return np.array([(actuator.command(target, 0.0, 0.0), actuator.position)[1] for _ in range(steps)])
+
+
+def test_the_actuator_delays_by_whole_steps_and_follows_its_bandwidth():
+    delayed = _actuator_response(RigSettings(delay=0.003), 6)
+    assert list(delayed) == [0.0, 0.0, 0.0, 0.01, 0.01, 0.01]      # exact: a delay line
+    # first-order lag, f = 10 Hz: after one time constant τ = 1/(2π f) = 15.9 ms the step is 1 − 1/e done
+    response = _actuator_response(RigSettings(bandwidth=10.0), 200)
+    tau_steps = 1 / (2 * math.pi * 10.0) / DT
+    reached = np.interp(tau_steps, np.arange(1, 201), response) / 0.01
+    assert reached == pytest.approx(1 - math.exp(-1), abs=0.01)   # explicit sub-steps (40 per period): < 1 %
+    # second order, f = 20 Hz, ζ = 0.2: overshoot exp(−πζ/√(1−ζ²)) = 52.7 %
+    second = _actuator_response(RigSettings(bandwidth=20.0, order=2, damping_ratio=0.2), 300)
+    overshoot = second.max() / 0.01 - 1
+    assert overshoot == pytest.approx(math.exp(-math.pi * 0.2 / math.sqrt(1 - 0.04)), abs=0.02)  # sampled at 1 ms
+
+
+def test_the_actuator_saturates_and_says_so():
+    stroke = Actuator(RigSettings(stroke=(-0.005, 0.005)), DT, 0.0, 0.0)
+    stroke.command(0.0, 0.0, 0.0)
+    stroke.command(0.02, 0.0, 0.0)
+    assert stroke.position == 0.005 and stroke.flags & p.STROKE_SATURATED
+    fast = Actuator(RigSettings(max_velocity=0.5), DT, 0.0, 0.0)
+    fast.command(0.0, 0.0, 0.0)
+    fast.command(0.01, 0.0, 0.0)
+    assert fast.position == pytest.approx(0.0005) and fast.flags & p.VELOCITY_SATURATED   # 0.5 m/s × 1 ms
+    weak = Actuator(RigSettings(bandwidth=50.0, order=2, max_force=10.0, moving_mass=5.0), DT, 0.0, 0.0)
+    weak.command(0.0, 0.0, 0.0)
+    weak.command(0.01, 0.0, 0.0)
+    # at most (10 N − 0 N) / 5 kg = 2 m/s² for 1 ms
+    assert weak.velocity == pytest.approx(2.0 * DT, rel=1e-9) and weak.flags & p.FORCE_SATURATED
+
+
+def test_rig_settings_are_checked_with_the_field_and_the_value():
+    problems = check_rig_settings(RigSettings(delay=0.0025, bandwidth=-1.0, max_force=100.0, noise=-1.0), DT)
+    text = '\n'.join(problems)
+    for expected in ('delay: got 0.0025 s', 'bandwidth: got -1 Hz', 'max_force: a force limit needs the '
+                     'second-order servo', 'noise: got -1 N'):
+        assert expected in text
+
+
+def test_load_cell_noise_is_seeded_and_has_its_standard_deviation(scenarios):
+    scenario = scenarios['seed_tgv']
+    settings = _short(scenario)
+
+    def readings(seed: int) -> np.ndarray:
+        rig = EmulatedRig(make_pantographs(scenario, settings)[0], RigSettings(noise=2.0, seed=seed), DT)
+        ideal = EmulatedRig(make_pantographs(scenario, settings)[0], RigSettings(), DT)
+        return np.array([rig.measure(0.0, 0.0).force - ideal.measure(0.0, 0.0).force for _ in range(4000)])
+
+    first = readings(1)
+    assert np.array_equal(first, readings(1)) and not np.array_equal(first, readings(2))
+    assert first.std() == pytest.approx(2.0, rel=0.05)   # 4 000 samples: the estimate's spread is 1.1 %
+
+
+# --- the relay reproduces the model ------------------------------------------------------------------------
+
+def _serve_udp_rig(scenario, settings, rig_settings, responder_class=RigResponder):
+    rig = EmulatedRig(make_pantographs(scenario, settings)[0], rig_settings, settings.exchange_step)
+    server = UdpRigServer(responder_class(rig), ('127.0.0.1', 0))
+    thread = threading.Thread(target=server.serve, kwargs={'idle_timeout': 30.0}, daemon=True)
+    thread.start()
+    return server, thread
+
+
+@pytest.mark.parametrize('interface', ['topics', 'udp'])
+def test_relay_to_an_ideal_rig_reproduces_the_model_run_exactly(scenarios, tmp_path, interface):
+    scenario = scenarios['seed_tgv']
+    settings = _short(scenario)
+    reference = run_in_process(scenario, settings, tmp_path / 'model')
+    if interface == 'udp':
+        server, thread = _serve_udp_rig(scenario, settings, RigSettings())
+        relayed = run_in_process(scenario, settings, tmp_path / 'relay', relay=RelaySettings('udp', rig=server.address))
+        thread.join(5)
+        assert server.responder.held == 'run complete'    # the relay tells the rig the run is over
+        server.close()
+    else:
+        relayed = run_in_process(scenario, settings, tmp_path / 'relay', relay=RelaySettings('topics'),
+                                 rig=RigSettings())
+    model, relay = _bag_series(reference.directory), _bag_series(relayed.directory)
+    assert np.array_equal(model.force, relay.force) and np.array_equal(model.wire_height, relay.wire_height)
+    assert relayed.summary['pantographs'] == reference.summary['pantographs']
+    if interface == 'udp':      # the UDP rig reports the head too
+        assert np.array_equal(model.head_height, relay.head_height)
+
+
+def test_topic_interface_speaks_standard_types(scenarios):
+    # The command is a Float64MultiArray [position, velocity, t_k] and the answer a WrenchStamped stamped t_k
+    # with force.z the contact force: what a ros2_control stack or a plain controller node would exchange.
+    scenario = scenarios['seed_tgv']
+    settings = _short(scenario)
+    transport = InProcessTransport()
+    topics = {'command': '/rig/cmd', 'measurement': '/rig/wrench', 'hold': '/rig/hold'}
+    rig = EmulatedRig(make_pantographs(scenario, settings)[0], RigSettings(), DT)
+    TopicRigServer(RigResponder(rig), transport, topics, 1_000_000)
+    answers = []
+    transport.subscribe('/rig/wrench', 'geometry_msgs/msg/WrenchStamped', answers.append)
+    publish = transport.publisher('/rig/cmd', 'std_msgs/msg/Float64MultiArray')
+    publish(command_message(0.002, 0.0, 0))
+    publish(command_message(0.0019, 0.0, 1_000_000))
+    transport.spin_once()
+    assert [m.time_ns(a.header.stamp) for a in answers] == [0, 1_000_000]
+    static = scenario.pantograph.static_uplift(settings.speed)
+    assert answers[0].wrench.force.z == pytest.approx(static)        # starts in static equilibrium
+    # 0.1 mm lower wire, head not moved yet: the contact spring unloads by 50 kN/m × 0.1 mm
+    assert answers[1].wrench.force.z == pytest.approx(static + 5.0, rel=1e-6)
+
+
+# --- delay compensation ------------------------------------------------------------------------------------
+
+def test_the_compensator_predicts_a_ramp_and_corrects_the_penalty_force_exactly():
+    compensator = DelayCompensator(0.003, DT, 50_000.0)
+    commands = [compensator.command(0.001 * k) for k in range(10)]
+    assert commands[-1][0] == pytest.approx(0.009 + 0.003)       # a ramp 1 m/s, 3 ms ahead
+    assert commands[-1][1] == pytest.approx(1.0)
+    # measured with the actuator 2 mm above the true wire: the true spring is compressed 2 mm more
+    assert compensator.force(100.0, 0.012, 0.010) == pytest.approx(100.0 + 50_000.0 * 0.002)
+    assert compensator.force(0.0, 0.012, 0.010) == 0.0             # separated: nothing to correct
+    assert compensator.force(100.0, math.nan, 0.010) == pytest.approx(100.0 + 50_000 * (commands[-4][0] - 0.010))
+
+
+def test_delay_compensation_brings_the_run_closer_to_the_ideal(scenarios, tmp_path):
+    # en50318 at 250 km/h with a 5 ms (5-step) actuator delay. Measured here: σ −1.56 N and max +3.00 N off the
+    # ideal run without compensation, +0.27 N and +1.93 N with it (prediction and force correction), and the
+    # raw force's RMS deviation from the ideal run 20.6 N → 1.5 N. Asserted: closer in σ, in max and
+    # 5× closer in RMS, which the runs beat by margins of 1.3 N, 1.1 N and a factor 13.
+    scenario = scenarios['en50318_2002_like']
+    settings = RunSettings.from_scenario(scenario)
+    window = scenario.line.analysis_window
+    ideal = run_in_process(scenario, settings, tmp_path / 'ideal')
+    rig = RigSettings(delay=0.005)
+    plain = run_in_process(scenario, settings, tmp_path / 'plain', relay=RelaySettings('topics'), rig=rig)
+    compensated = run_in_process(scenario, settings, tmp_path / 'compensated',
+                                 relay=RelaySettings('topics', compensation=0.005), rig=rig)
+
+    def errors(result):
+        ours, reference = result.summary['pantographs'][0], ideal.summary['pantographs'][0]
+        series, truth = _bag_series(result.directory), _bag_series(ideal.directory)
+        inside = (truth.position >= window[0]) & (truth.position <= window[1])
+        rms = float(np.sqrt(np.mean((series.force[inside] - truth.force[inside]) ** 2)))
+        return abs(ours['std_N'] - reference['std_N']), abs(ours['max_N'] - reference['max_N']), rms
+
+    plain_errors, compensated_errors = errors(plain), errors(compensated)
+    print(f'errors (σ, max, RMS) in N: uncompensated {plain_errors}, compensated {compensated_errors}')
+    assert compensated_errors[0] < plain_errors[0]
+    assert compensated_errors[1] < plain_errors[1]
+    assert compensated_errors[2] < plain_errors[2] / 5
+
+
+# --- safety: the safe hold ---------------------------------------------------------------------------------
+
+class _FallsSilent(RigResponder):
+    """A rig that stops answering after step 300 (a controller that hangs)."""
+
+    SILENT_FROM = 300
+
+    def on_command(self, step, position, velocity):
+        if step >= self.SILENT_FROM:
+            self.silent_since = getattr(self, 'silent_since', time.monotonic())
+            return None
+        return super().on_command(step, position, velocity)
+
+
+def _safe_hold_messages(directory):
+    from rosbags.highlevel import AnyReader
+    with AnyReader([directory]) as reader:
+        return [(c.topic, reader.deserialize(raw, c.msgtype)) for c, _, raw in reader.messages()
+                if c.msgtype == m.SAFE_HOLD]
+
+
+def test_a_silent_controller_triggers_the_safe_hold_within_its_timeout(scenarios, tmp_path):
+    scenario = scenarios['seed_tgv']
+    settings = _short(scenario)
+    server, thread = _serve_udp_rig(scenario, settings, RigSettings(), _FallsSilent)
+    with pytest.raises(SafeHoldError, match='controller silent for 0.3 s at step 300'):
+        run_in_process(scenario, settings, tmp_path / 'silent',
+                       relay=RelaySettings('udp', rig=server.address, timeout=0.3))
+    held_after = time.monotonic() - server.responder.silent_since
+    assert held_after < 0.3 + 0.5      # the timeout, plus the closing of the bag
+    thread.join(5)
+    assert server.responder.held.startswith('controller silent')   # the rig was told to hold, and why
+    server.close()
+    summary = json.loads((tmp_path / 'silent' / 'summary.json').read_text())
+    assert not summary['complete'] and summary['stopped_at_step'] == 300
+    assert 'pantograph_0: controller silent' in summary['safe_hold']
+    assert len(_bag_series(tmp_path / 'silent').force) == 300           # readable, every step up to it
+    holds = _safe_hold_messages(tmp_path / 'silent')
+    assert [(topic, h.cause, h.step) for topic, h in holds] == [('/pantograph_0/safe_hold', 'controller silent', 300),
+                                                                 ('/catenary/safe_hold', 'controller silent', 300)]
+
+
+@pytest.mark.parametrize('limit, value, expected', [
+    ('max_contact_force', 100.0, r'contact force [0-9.]+ N at pantograph_0 beyond the limit 100 N'),
+    ('max_uplift', 0.03, r'contact-wire height -?[0-9.]+ mm at pantograph_0 beyond the limit 30 mm'),
+    ('max_uplift_rate', 0.5, r'contact-wire velocity -?[0-9.]+ m/s at pantograph_0 beyond the limit 0.5 m/s')])
+def test_a_limit_breach_triggers_the_safe_hold(scenarios, tmp_path, limit, value, expected):
+    # seed_tgv reaches 135 N, 56 mm and 1.4 m/s in its first 200 m: each of these limits is breached
+    scenario = scenarios['seed_tgv']
+    scenario = dataclasses.replace(scenario, safety=dataclasses.replace(scenario.safety, **{limit: value}))
+    settings = _short(scenario)
+    with pytest.raises(SafeHoldError, match=expected):
+        run_in_process(scenario, settings, tmp_path / 'breach', relay=RelaySettings('topics'), rig=RigSettings())
+    summary = json.loads((tmp_path / 'breach' / 'summary.json').read_text())
+    assert not summary['complete'] and summary['reason'].startswith('safe hold: ')
+    step = summary['stopped_at_step']
+    series = _bag_series(tmp_path / 'breach')
+    assert len(series.force) == step + (limit == 'max_contact_force')   # the breaching force is recorded
+    holds = _safe_hold_messages(tmp_path / 'breach')
+    assert [(topic, h.cause, h.step) for topic, h in holds] == [('/catenary/safe_hold', 'limit', step)]
+    if limit == 'max_contact_force':
+        assert series.force[-1] > value and (series.force[:-1] <= value).all()
+
+
+# --- separate processes: catenary_node, pantograph_node --relay, rig-emulator over DDS and UDP ---------------
+
+NODES = [sys.executable, '-m', 'catenary_sim.nodes']
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(('127.0.0.1', 0))
+        return probe.getsockname()[1]
+
+
+def _hil_processes(tmp_path, domain: int, interface: str, scenario: str, out: str, relay_flags: list[str] = ()):
+    """rig-emulator, pantograph_node --relay and catenary_node, as a HIL rig engineer starts them."""
+    rig = f'127.0.0.1:{_free_udp_port()}'
+    common = ['--scenario', scenario, '--domain', str(domain), '--transport', 'dds']
+    environment = {**os.environ, 'PYTHONUNBUFFERED': '1'}
+
+    def start(*arguments: str) -> subprocess.Popen:
+        return subprocess.Popen([*NODES, *arguments], env=environment, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+
+    return {'rig': start('rig', *common, '--interface', interface, '--listen', rig),
+            'pantograph': start('pantograph', *common, '--relay', interface, '--rig', rig, *relay_flags),
+            'catenary': start('catenary', *common, '--out', str(tmp_path / out))}
+
+
+@pytest.mark.parametrize('interface, domain', [('udp', dds_domain(10)), ('topics', dds_domain(11))])
+def test_relay_processes_reproduce_the_model_run_exactly(scenarios, tmp_path, interface, domain):
+    processes = _hil_processes(tmp_path, domain, interface, 'seed_tgv', 'hil')
+    for name in ('catenary', 'pantograph', 'rig'):
+        assert processes[name].wait(timeout=120) == 0, processes[name].communicate()
+    assert 'hold: run complete' in processes['rig'].communicate()[0]
+    scenario = scenarios['seed_tgv']
+    reference = run_in_process(scenario, RunSettings.from_scenario(scenario), tmp_path / 'model')
+    assert np.array_equal(_bag_series(tmp_path / 'hil').force, _bag_series(reference.directory).force)
+
+
+def test_a_killed_rig_stops_every_node_with_a_safe_hold(tmp_path):
+    # PantoCat runs for several seconds: the rig is killed 1 s after the bag opens, in the middle of the run
+    processes = _hil_processes(tmp_path, dds_domain(12), 'udp', 'pantocat', 'killed', ['--controller-timeout', '0.5'])
+    deadline = time.monotonic() + 60
+    while not (tmp_path / 'killed').exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(1.0)
+    assert all(p.poll() is None for p in processes.values())
+    processes['rig'].send_signal(signal.SIGKILL)
+    killed_at = time.monotonic()
+    _, error = processes['catenary'].communicate(timeout=60)
+    assert time.monotonic() - killed_at < 0.5 + 3       # the controller timeout, plus the bag's closing
+    assert processes['catenary'].returncode == 3, error
+    assert 'safe hold: pantograph_0: controller silent for 0.5 s at step' in error
+    assert processes['pantograph'].wait(timeout=30) == 3
+    summary = json.loads((tmp_path / 'killed' / 'summary.json').read_text())
+    assert not summary['complete'] and 'controller silent' in summary['safe_hold']
+    assert len(_bag_series(tmp_path / 'killed').force) == summary['stopped_at_step']
