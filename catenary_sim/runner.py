@@ -65,11 +65,13 @@ Drive = Callable[[CatenaryNode, Transport, Progress | None], None]
 
 
 def record_run(scenario: Scenario, settings: RunSettings, directory: Path, transport: Transport, drive: Drive,
-               progress: Progress | None = None, real_time: bool = False) -> RunResult:
+               progress: Progress | None = None, real_time: bool = False, extra: dict[str, Any] | None = None
+               ) -> RunResult:
     """The catenary side of a run on any transport: build it, let ``drive`` exchange every step, record
     everything into ``directory`` (must not exist) and write summary.json, also when interrupted, failed or
     stopped by a safe hold (then marked incomplete, with the reason; the failure, or SafeHoldError, is raised
-    again after the bag is closed). Whatever stops a run early commands a safe hold first."""
+    again after the bag is closed). Whatever stops a run early commands a safe hold first. ``extra``: entries
+    the drive fills in (also when it fails) for the summary."""
     directory = Path(directory)
     if directory.exists():
         raise FileExistsError(f'--out: {directory} exists; a run writes a new directory (remove it or choose '
@@ -103,6 +105,7 @@ def record_run(scenario: Scenario, settings: RunSettings, directory: Path, trans
             held = _hold_signals()   # a second Ctrl-C or SIGTERM must not cut the closing short
         wall = time.perf_counter() - started
         summary = _summary(scenario, settings, side, node, collector, wall, setup, bag.count, stopped)
+        summary.update(extra or {})
     (directory / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
     _release_signals(held)
     if failure is not None:
@@ -138,6 +141,7 @@ def run_in_process(scenario: Scenario, settings: RunSettings, directory: Path,
     with ``relay``, the pantograph nodes relay to controllers (rigs) instead of running the model; with
     ``rig`` as well (topics only), those controllers are emulated rigs in this process."""
     transport = InProcessTransport()
+    extra: dict[str, Any] = {}
     if rig is not None:
         if relay is None or relay.interface != 'topics':
             raise RunError('rig: an emulated rig in the same process is reached over topics; use relay topics '
@@ -173,8 +177,10 @@ def run_in_process(scenario: Scenario, settings: RunSettings, directory: Path,
                 else:
                     r.hold_controller('interrupted', 'the run was stopped')
                 r.link.close()
+            if relays:
+                extra['relays'] = [r.summary() for r in relays]
 
-    return record_run(scenario, settings, directory, transport, drive, progress, real_time)
+    return record_run(scenario, settings, directory, transport, drive, progress, real_time, extra)
 
 
 def _summary(scenario: Scenario, settings: RunSettings, side: CatenarySide, node: CatenaryNode,
