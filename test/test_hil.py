@@ -26,7 +26,6 @@ from catenary_sim.hil.links import UdpControllerLink, command_message
 from catenary_sim.nodes.catenary import SafeHoldError, contact_force_topic, uplift_topic
 from catenary_sim.nodes.relay import RelayNode, RelaySettings
 from catenary_sim.nodes.rig import RigResponder, TopicRigServer, UdpRigServer
-from catenary_sim.pantograph import PantographDynamics
 from catenary_sim.recording import read_bag
 from catenary_sim.rig import Actuator, EmulatedRig, RigSettings, check_rig_settings
 from catenary_sim.runner import run_in_process
@@ -355,10 +354,20 @@ def _free_udp_port() -> int:
         return probe.getsockname()[1]
 
 
-def _hil_processes(tmp_path, domain: int, interface: str, scenario: str, out: str, relay_flags: list[str] = ()):
+def _rclpy_imports() -> bool:
+    try:
+        import catenary_msgs  # noqa: F401
+        import rclpy  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _hil_processes(tmp_path, domain: int, interface: str, scenario: str, out: str, relay_flags: list[str] = (),
+                   transport: str = 'dds'):
     """rig-emulator, pantograph_node --relay and catenary_node, as a HIL rig engineer starts them."""
     rig = f'127.0.0.1:{_free_udp_port()}'
-    common = ['--scenario', scenario, '--domain', str(domain), '--transport', 'dds']
+    common = ['--scenario', scenario, '--domain', str(domain), '--transport', transport]
     environment = {**os.environ, 'PYTHONUNBUFFERED': '1'}
 
     def start(*arguments: str) -> subprocess.Popen:
@@ -370,9 +379,15 @@ def _hil_processes(tmp_path, domain: int, interface: str, scenario: str, out: st
             'catenary': start('catenary', *common, '--out', str(tmp_path / out))}
 
 
-@pytest.mark.parametrize('interface, domain', [('udp', dds_domain(10)), ('topics', dds_domain(11))])
-def test_relay_processes_reproduce_the_model_run_exactly(scenarios, tmp_path, interface, domain):
-    processes = _hil_processes(tmp_path, domain, interface, 'seed_tgv', 'hil')
+ROS = pytest.mark.skipif(not _rclpy_imports(), reason='rclpy does not import here (ROS 2 Jazzy with catenary_msgs '
+                                                      'is not sourced)')
+
+
+@pytest.mark.parametrize('interface, domain, transport', [
+    ('udp', dds_domain(10), 'dds'), ('topics', dds_domain(11), 'dds'),
+    pytest.param('topics', dds_domain(13), 'ros', marks=ROS), pytest.param('udp', dds_domain(13), 'ros', marks=ROS)])
+def test_relay_processes_reproduce_the_model_run_exactly(scenarios, tmp_path, interface, domain, transport):
+    processes = _hil_processes(tmp_path, domain, interface, 'seed_tgv', 'hil', transport=transport)
     for name in ('catenary', 'pantograph', 'rig'):
         assert processes[name].wait(timeout=120) == 0, processes[name].communicate()
     assert 'hold: run complete' in processes['rig'].communicate()[0]
@@ -399,3 +414,33 @@ def test_a_killed_rig_stops_every_node_with_a_safe_hold(tmp_path):
     summary = json.loads((tmp_path / 'killed' / 'summary.json').read_text())
     assert not summary['complete'] and 'controller silent' in summary['safe_hold']
     assert len(_bag_series(tmp_path / 'killed').force) == summary['stopped_at_step']
+
+
+# --- the command line --------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize('arguments, message', [
+    (['rig-emulator', '--delay', '0.0025'], 'delay: got 0.0025 s; expected a whole number ≥ 0 of exchange steps'),
+    (['rig-emulator', '--max-force', '500'], 'max_force: a force limit needs the second-order servo'),
+    (['run', 'seed_tgv', '--emulate-rig'], 'rig: an emulated rig in the same process is reached over topics'),
+    (['run', 'seed_tgv', '--relay', 'udp', '--rig', '127.0.0.1:http'], "address: got '127.0.0.1:http'"),
+    (['run', 'seed_tgv', '--relay', 'udp', '--controller-timeout', '0'], 'controller timeout: got 0 s'),
+])
+def test_bad_hil_input_is_refused_in_a_line(tmp_path, capsys, arguments, message):
+    from catenary_sim.cli import main
+    assert main([*arguments, '--out', str(tmp_path / 'x')] if arguments[0] == 'run' else arguments) == 2
+    error = capsys.readouterr().err
+    assert message in error and 'Traceback' not in error
+
+
+def test_a_relay_without_a_rig_stops_with_a_safe_hold(tmp_path, capsys):
+    from catenary_sim.cli import main
+    out = tmp_path / 'norig'
+    code = main(['run', 'seed_tgv', '--relay', 'udp', '--rig', f'127.0.0.1:{_free_udp_port()}',
+                 '--controller-timeout', '0.3', '--out', str(out)])
+    captured = capsys.readouterr()
+    assert code == 3
+    assert 'safe hold: pantograph_0: controller silent for 0.3 s at step 0' in captured.err
+    assert 'SAFE HOLD: pantograph_0: controller silent' in captured.out      # the summary is printed too
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['relays'][0]['dropped']['commands_resent'] >= 2       # sent again every 0.1 s meanwhile
+    read_bag(out)                                                          # readable

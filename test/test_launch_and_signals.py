@@ -27,7 +27,7 @@ def _ros_launch_available() -> bool:
 
 @pytest.mark.skipif(not _ros_launch_available(),
                     reason='ROS 2 launch is not installed here (it comes with a sourced ROS 2 Jazzy)')
-@pytest.mark.parametrize('name, entities', [('run.launch.py', 5), ('nodes.launch.py', 7)])
+@pytest.mark.parametrize('name, entities', [('run.launch.py', 5), ('nodes.launch.py', 7), ('hil.launch.py', 12)])
 def test_launch_files_describe_their_runs(name, entities):
     spec = importlib.util.spec_from_file_location(name.replace('.', '_'), LAUNCH / name)
     module = importlib.util.module_from_spec(spec)

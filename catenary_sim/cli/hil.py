@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from catenary_sim.hil.links import DEFAULT_RIG_PORT, LOOPBACK, parse_address
 from catenary_sim.nodes.relay import DEFAULT_TOPICS, INTERFACES, RelaySettings, relay_problems
 from catenary_sim.rig import RigSettings, check_rig_settings
+from catenary_sim.simulation import RunError
 
 DEFAULT_CONTROLLER_TIMEOUT = 1.0
 """s a controller may leave a command unanswered before the safe hold."""
@@ -46,16 +47,24 @@ def add_relay_options(parser: argparse.ArgumentParser) -> None:
 
 
 def relay_from_args(args: argparse.Namespace) -> RelaySettings | None:
-    """The relay settings the flags ask for, None without --relay; ValueError naming a bad value."""
+    """The relay settings the flags ask for, None without --relay; RunError naming a bad value."""
     if getattr(args, 'relay', None) is None:
         return None
-    settings = RelaySettings(args.relay, parse_address(args.rig), args.command_topic, args.measurement_topic,
+    settings = RelaySettings(args.relay, address(args.rig, '--rig'), args.command_topic, args.measurement_topic,
                              args.hold_topic, args.controller_timeout, args.compensate_delay,
                              not args.no_force_correction, args.rig_contact_stiffness)
     problems = relay_problems(settings)
     if problems:
-        raise ValueError('; '.join(problems))
+        raise RunError('; '.join(problems))
     return settings
+
+
+def address(text: str, flag: str) -> tuple[str, int]:
+    """HOST:PORT of a flag; RunError naming the flag and the value."""
+    try:
+        return parse_address(text)
+    except ValueError as problem:
+        raise RunError(f'{flag}: {problem}') from None
 
 
 def relay_arguments(args: argparse.Namespace) -> list[str]:
@@ -96,13 +105,13 @@ def add_rig_options(parser: argparse.ArgumentParser) -> None:
 
 
 def rig_from_args(args: argparse.Namespace, exchange_step: float) -> RigSettings:
-    """The rig settings of the flags; ValueError naming every bad value."""
+    """The rig settings of the flags; RunError naming every bad value."""
     values = {name: getattr(args, name) for name in RIG_FLAGS}
     values['stroke'] = tuple(values['stroke']) if values['stroke'] else None
     settings = RigSettings(**values)
     problems = check_rig_settings(settings, exchange_step)
     if problems:
-        raise ValueError('; '.join(problems))
+        raise RunError('; '.join(problems))
     return settings
 
 
@@ -163,7 +172,7 @@ def rig_emulator(args: argparse.Namespace, stop: threading.Event | None = None, 
     responder = RigResponder(EmulatedRig(pantograph, rig_settings, settings.exchange_step))
     label = f'rig-emulator {args.index}'
     if args.interface == 'udp':
-        host, port = parse_address(args.listen)
+        host, port = address(args.listen, '--listen')
         server = UdpRigServer(responder, (host, port + args.index if port else 0))
         print(f'{label}: listening on udp {server.address[0]}:{server.address[1]}', flush=True)
         try:
