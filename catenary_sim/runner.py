@@ -169,10 +169,11 @@ def run_in_process(scenario: Scenario, settings: RunSettings, directory: Path,
                         r.service(SERVICE_WAIT)
                 if progress:
                     progress(node.step, node.side.steps)
-        finally:
-            transport.spin_once()                     # a safe hold reaches the relays
+        finally:                                      # every controller holds, told why
             for r in relays:
-                if node.finished:
+                if node.safe_hold is not None:
+                    r.hold_controller(node.safe_hold_cause or 'other', node.safe_hold)
+                elif node.finished:
                     r.hold_controller('run complete', 'run complete')
                 else:
                     r.hold_controller('interrupted', 'the run was stopped')

@@ -444,3 +444,16 @@ def test_a_relay_without_a_rig_stops_with_a_safe_hold(tmp_path, capsys):
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['relays'][0]['dropped']['commands_resent'] >= 2       # sent again every 0.1 s meanwhile
     read_bag(out)                                                          # readable
+
+
+def test_a_breach_holds_the_rig_too(scenarios, tmp_path):
+    # over UDP: the catenary's safe hold reaches the rig with its cause and reason
+    scenario = scenarios['seed_tgv']
+    scenario = dataclasses.replace(scenario, safety=dataclasses.replace(scenario.safety, max_contact_force=100.0))
+    settings = _short(scenario)
+    server, thread = _serve_udp_rig(scenario, settings, RigSettings())
+    with pytest.raises(SafeHoldError):
+        run_in_process(scenario, settings, tmp_path / 'breach', relay=RelaySettings('udp', rig=server.address))
+    thread.join(5)
+    assert 'beyond the limit 100 N' in server.responder.held
+    server.close()

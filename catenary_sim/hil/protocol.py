@@ -22,7 +22,8 @@ then the kind's payload, then a CRC-32 (zlib, IEEE 802.3) of every byte before i
   float64 actuator position (m), float64 head height (m), float64 head velocity (m/s) (NaN when the rig
   does not measure it), uint64 echo (the send time of the command it answers, ns, for round-trip times),
   uint32 flags (bit 0 in contact, 1 stroke saturated, 2 velocity saturated, 3 force saturated), uint32 0.
-- hold (120 bytes): float64 position (m, where to hold: the last commanded one), uint32 reason code
+- hold (120 bytes): float64 position (m, where to hold: the last commanded one; NaN before any command:
+  where it is), uint32 reason code
   (``HOLD_REASONS``), uint32 0, 64 bytes reason text (UTF-8, zero padded). The rig holds and the run ends.
 
 A measurement answers the command of the same step index. What is not exactly one of these datagrams is

@@ -141,6 +141,8 @@ class CatenaryNode:
         self.limits = side.model.scenario.safety
         self.safe_hold: str | None = None
         """The reason of the safe hold that stopped the run, if one did."""
+        self.safe_hold_cause: str | None = None
+        """Its cause, as in SafeHold.msg."""
         pantographs = side.settings.pantographs
         self._forces: list[Any | None] = [None] * pantographs
         self._last_uplift: list[Any] = [None] * pantographs
@@ -210,7 +212,7 @@ class CatenaryNode:
         advances any more."""
         if self.safe_hold is not None or self.finished:
             return
-        self.safe_hold = reason
+        self.safe_hold, self.safe_hold_cause = reason, cause
         self._send(SAFE_HOLD_TOPIC, m.message_class(m.SAFE_HOLD)(
             header=m.header(self.time_ns, FRAME), step=self.step, source=FRAME, cause=cause, reason=reason))
         self.finished = True
