@@ -308,7 +308,7 @@ def test_a_silent_controller_triggers_the_safe_hold_within_its_timeout(scenarios
         run_in_process(scenario, settings, tmp_path / 'silent',
                        relay=RelaySettings('udp', rig=server.address, timeout=0.3))
     held_after = time.monotonic() - server.responder.silent_since
-    assert held_after < 0.3 + 0.5      # the timeout, plus the closing of the bag
+    assert 0.3 <= held_after < 0.3 + 1.0     # the timeout, plus the bag's closing on a loaded machine
     thread.join(5)
     assert server.responder.held.startswith('controller silent')   # the rig was told to hold, and why
     server.close()

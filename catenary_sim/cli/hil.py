@@ -29,6 +29,9 @@ def add_relay_options(parser: argparse.ArgumentParser) -> None:
     group.add_argument('--rig', default=f'{LOOPBACK}:{DEFAULT_RIG_PORT}', metavar='HOST:PORT',
                        help=f'udp: pantograph 0\'s rig (pantograph i at PORT + i; default {LOOPBACK}:'
                             f'{DEFAULT_RIG_PORT}, loopback)')
+    group.add_argument('--bind', default=LOOPBACK, metavar='HOST',
+                       help=f'udp: the local address the relay sends from (default {LOOPBACK}: loopback only; '
+                            'a rig PC on a network needs the address of this machine on that network)')
     group.add_argument('--command-topic', default=DEFAULT_TOPICS['command'], metavar='NAME',
                        help='topics: std_msgs/Float64MultiArray commands ({index}: the pantograph index)')
     group.add_argument('--measurement-topic', default=DEFAULT_TOPICS['measurement'], metavar='NAME',
@@ -52,7 +55,7 @@ def relay_from_args(args: argparse.Namespace) -> RelaySettings | None:
         return None
     settings = RelaySettings(args.relay, address(args.rig, '--rig'), args.command_topic, args.measurement_topic,
                              args.hold_topic, args.controller_timeout, args.compensate_delay,
-                             not args.no_force_correction, args.rig_contact_stiffness)
+                             not args.no_force_correction, args.rig_contact_stiffness, args.bind)
     problems = relay_problems(settings)
     if problems:
         raise RunError('; '.join(problems))
@@ -71,7 +74,7 @@ def relay_arguments(args: argparse.Namespace) -> list[str]:
     """The relay flags again, for a node process."""
     if args.relay is None:
         return []
-    flags = ['--relay', args.relay, '--rig', args.rig, '--command-topic', args.command_topic,
+    flags = ['--relay', args.relay, '--rig', args.rig, '--bind', args.bind, '--command-topic', args.command_topic,
              '--measurement-topic', args.measurement_topic, '--hold-topic', args.hold_topic,
              '--controller-timeout', repr(args.controller_timeout)]
     if args.compensate_delay is not None:
