@@ -43,7 +43,7 @@ class RigSettings:
     max_velocity: float | None = None
     """m/s"""
     max_force: float | None = None
-    """N, the actuator's force capacity (second order only: F = m·a + contact force)."""
+    """N, the actuator's force capacity (second order only): |P| with m·a = P + contact force."""
     moving_mass: float = 5.0
     """kg, the actuator's moving mass (second order, with max_force)."""
     noise: float = 0.0
@@ -59,7 +59,13 @@ class RigSettings:
 
 def check_rig_settings(settings: RigSettings, exchange_step: float) -> list[str]:
     """Problems with rig settings, one sentence each, naming the setting, the value and what is allowed."""
-    problems = []
+    problems = [f'{name}: got {value}; expected a finite number' for name, value in (
+        ('delay', settings.delay), ('bandwidth', settings.bandwidth), ('damping_ratio', settings.damping_ratio),
+        ('max_velocity', settings.max_velocity), ('max_force', settings.max_force),
+        ('moving_mass', settings.moving_mass), ('noise', settings.noise), *zip(('stroke', 'stroke'), settings.stroke or ()))
+        if value is not None and not math.isfinite(value)]
+    if problems:
+        return problems
     steps = settings.delay / exchange_step
     if settings.delay < 0 or abs(steps - round(steps)) > 1e-6:
         problems.append(f'delay: got {settings.delay:g} s; expected a whole number ≥ 0 of exchange steps '
@@ -129,11 +135,11 @@ class Actuator:
         else:
             acceleration = w * w * (target - self.position) - 2 * s.damping_ratio * w * self.velocity
             if s.max_force is not None:
-                # the actuator pushes the pantograph down with the contact force and accelerates its own mass
-                needed = s.moving_mass * acceleration + contact_force
+                # the pantograph pushes the rod up with the contact force F_c: m·a = P + F_c, P the actuator's
+                needed = s.moving_mass * acceleration - contact_force
                 if abs(needed) > s.max_force:
                     self.flags |= FORCE_SATURATED
-                    acceleration = (math.copysign(s.max_force, needed) - contact_force) / s.moving_mass
+                    acceleration = (math.copysign(s.max_force, needed) + contact_force) / s.moving_mass
             self.velocity = self._limit_velocity(self.velocity + acceleration * dt)
         self.position += self.velocity * dt
 

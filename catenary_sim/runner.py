@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import signal
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -142,6 +143,10 @@ def run_in_process(scenario: Scenario, settings: RunSettings, directory: Path,
     ``rig`` as well (topics only), those controllers are emulated rigs in this process."""
     transport = InProcessTransport()
     extra: dict[str, Any] = {}
+    if relay is not None and relay.interface == 'topics' and rig is None:
+        raise RunError('relay topics: in one process no controller outside it can reach the topics; add an '
+                       'emulated rig (--emulate-rig), or run the nodes as processes (catenary-sim launch, '
+                       'pantograph_node --relay topics) to reach a controller stack over DDS or ROS 2')
     if rig is not None:
         if relay is None or relay.interface != 'topics':
             raise RunError('rig: an emulated rig in the same process is reached over topics; use relay topics '
@@ -154,8 +159,7 @@ def run_in_process(scenario: Scenario, settings: RunSettings, directory: Path,
             endpoints: list[PantographEndpoint] = [PantographNode(i, pantograph, transport) for i, pantograph
                                                    in enumerate(make_pantographs(scenario, settings))]
         else:
-            endpoints = [make_relay(i, relay, transport, settings.exchange_step,
-                                    scenario.pantograph.contact_stiffness)
+            endpoints = [make_relay(i, relay, transport, settings.exchange_step, scenario)
                          for i in range(settings.pantographs)]
         relays = [e for e in endpoints if isinstance(e, RelayNode)]
         try:
@@ -170,13 +174,16 @@ def run_in_process(scenario: Scenario, settings: RunSettings, directory: Path,
                 if progress:
                     progress(node.step, node.side.steps)
         finally:                                      # every controller holds, told why
+            error = sys.exc_info()[1]
             for r in relays:
                 if node.safe_hold is not None:
                     r.hold_controller(node.safe_hold_cause or 'other', node.safe_hold)
                 elif node.finished:
                     r.hold_controller('run complete', 'run complete')
+                elif isinstance(error, KeyboardInterrupt):
+                    r.hold_controller('interrupted', 'interrupted (Ctrl-C or SIGTERM)')
                 else:
-                    r.hold_controller('interrupted', 'the run was stopped')
+                    r.hold_controller('other', f'{type(error).__name__}: {error}')
                 r.link.close()
             if relays:
                 extra['relays'] = [r.summary() for r in relays]

@@ -48,7 +48,7 @@ def _short(scenario, **overrides):
 # --- the protocol -------------------------------------------------------------------------------------------
 
 def test_datagrams_have_the_documented_sizes_and_round_trip():
-    assert p.SIZES == {p.COMMAND: 56, p.MEASUREMENT: 88, p.HOLD: 120}
+    assert p.SIZES == {p.COMMAND: 56, p.MEASUREMENT: 88, p.HOLD: 184}
     header = p.Header(p.MEASUREMENT, 7, 123456789012, 123456789012 * 1_000_000, 42)
     for payload in (p.Command(-0.0123, 0.5), p.Measurement(169.25, -0.01, 0.02, -0.3, 99, p.IN_CONTACT),
                     p.Hold(0.031, 1, 'contact force 700 N beyond the limit 600 N')):
@@ -109,15 +109,16 @@ def test_the_relay_applies_only_the_measurement_of_the_current_step_over_udp():
            answer(1, 2, 666.0),                         # the last sequence again: duplicate
            answer(5, 1, 666.0),                         # answers step 1 (stale)
            answer(6, 3, 666.0),                         # answers step 3 (early)
-           p.encode(p.Header(p.COMMAND, 7, 2, 2_000_000, 0), p.Command(0.0, 0.0))]   # not a measurement
+           answer(7, 2, math.nan),                      # no force: malformed
+           p.encode(p.Header(p.COMMAND, 8, 2, 2_000_000, 0), p.Command(0.0, 0.0))]   # not a measurement
     for data in bad:
         rig.sendto(data, sender)
-    rig.sendto(answer(8, 2, 75.0), sender)
+    rig.sendto(answer(9, 2, 75.0), sender)
     deadline = time.monotonic() + 5
     while relay.awaiting and time.monotonic() < deadline:
         relay.service(0.05)
     transport.spin_once()
-    assert link.counts == {'truncated': 1, 'malformed': 1, 'version': 1, 'checksum': 1, 'duplicate': 1,
+    assert link.counts == {'truncated': 1, 'malformed': 2, 'version': 1, 'checksum': 1, 'duplicate': 1,
                            'out_of_order': 1, 'unexpected': 1}
     assert relay.counts['stale_measurement'] == 1 and relay.counts['early_measurement'] == 1
     assert [(f.step, f.force) for f in forces] == [(0, 50.0), (1, 50.0), (2, 75.0)]
@@ -161,6 +162,10 @@ def test_the_actuator_saturates_and_says_so():
     weak.command(0.01, 0.0, 0.0)
     # at most (10 N − 0 N) / 5 kg = 2 m/s² for 1 ms
     assert weak.velocity == pytest.approx(2.0 * DT, rel=1e-9) and weak.flags & p.FORCE_SATURATED
+    # at rest under a 150 N pantograph it can hold back only 100 N: pushed up at (150 − 100) / 5 = 10 m/s²
+    pushed = Actuator(RigSettings(bandwidth=50.0, order=2, max_force=100.0, moving_mass=5.0), DT, 0.0, 0.0)
+    pushed.command(0.0, 0.0, 150.0)
+    assert pushed.velocity == pytest.approx(10.0 * DT, rel=1e-9) and pushed.flags & p.FORCE_SATURATED
 
 
 def test_rig_settings_are_checked_with_the_field_and_the_value():
@@ -277,6 +282,21 @@ def test_delay_compensation_brings_the_run_closer_to_the_ideal(scenarios, tmp_pa
     assert compensated_errors[0] < plain_errors[0]
     assert compensated_errors[1] < plain_errors[1]
     assert compensated_errors[2] < plain_errors[2] / 5
+
+
+def test_delay_compensation_follows_the_force_history_closer_on_a_string_catenary(scenarios, tmp_path):
+    # seed_tgv's string wires put a kink in the wire under the head at every node, the predictor's weakest
+    # case, and there σ and max are not improved (README). The force history still is: with a 3 ms delay its
+    # RMS deviation from the ideal run falls from 45.0 N to 21.1 N over the first 200 m (2.1×); asserted 1.5×.
+    scenario = scenarios['seed_tgv']
+    settings = _short(scenario)
+    rig = RigSettings(delay=0.003)
+    ideal = _bag_series(run_in_process(scenario, settings, tmp_path / 'ideal').directory).force
+    deviation = {}
+    for name, relay in (('plain', RelaySettings('topics')), ('compensated', RelaySettings('topics', compensation=0.003))):
+        force = _bag_series(run_in_process(scenario, settings, tmp_path / name, relay=relay, rig=rig).directory).force
+        deviation[name] = np.sqrt(np.mean((force[200:] - ideal[200:]) ** 2))   # after the start's transient
+    assert deviation['compensated'] < deviation['plain'] / 1.5
 
 
 # --- safety: the safe hold ---------------------------------------------------------------------------------
@@ -424,6 +444,12 @@ def test_a_killed_rig_stops_every_node_with_a_safe_hold(tmp_path):
     (['run', 'seed_tgv', '--emulate-rig'], 'rig: an emulated rig in the same process is reached over topics'),
     (['run', 'seed_tgv', '--relay', 'udp', '--rig', '127.0.0.1:http'], "address: got '127.0.0.1:http'"),
     (['run', 'seed_tgv', '--relay', 'udp', '--controller-timeout', '0'], 'controller timeout: got 0 s'),
+    (['run', 'seed_tgv', '--relay', 'topics'], 'relay topics: in one process no controller outside it can reach'),
+    (['run', 'seed_tgv', '--relay', 'topics', '--emulate-rig', '--rig-contact-stiffness', '-5'],
+     'rig contact stiffness: got -5 N/m; expected > 0 N/m'),
+    (['run', 'seed_tgv', '--relay', 'udp', '--rig', '127.0.0.1:65535', '--pantographs', '2', '--spacing', '30'],
+     'rig: got port 65535; 2 pantograph(s) need ports PORT … PORT + 1, so 1 to 65534'),
+    (['rig-emulator', '--delay', 'nan'], 'delay: got nan; expected a finite number'),
 ])
 def test_bad_hil_input_is_refused_in_a_line(tmp_path, capsys, arguments, message):
     from catenary_sim.cli import main
@@ -457,3 +483,54 @@ def test_a_breach_holds_the_rig_too(scenarios, tmp_path):
     thread.join(5)
     assert 'beyond the limit 100 N' in server.responder.held
     server.close()
+
+
+def test_a_busy_port_is_refused_in_a_line(capsys):
+    from catenary_sim.cli import main
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as taken:
+        taken.bind(('127.0.0.1', 0))
+        assert main(['rig-emulator', '--listen', f'127.0.0.1:{taken.getsockname()[1]}']) == 2
+    error = capsys.readouterr().err
+    assert '--listen: cannot bind udp 127.0.0.1:' in error and 'Traceback' not in error
+
+
+def test_the_relay_checks_the_commands_it_sends(scenarios):
+    # a compensated command is not the wire the catenary checks: the relay checks it against the limits
+    scenario = scenarios['seed_tgv']
+    rig = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rig.bind(('127.0.0.1', 0))
+    transport = InProcessTransport()
+    link = UdpControllerLink(rig.getsockname())
+    relay = RelayNode(0, link, transport, 1.0, DelayCompensator(0.005, DT, None), limits=scenario.safety)
+    requests = []
+    transport.subscribe('/pantograph_0/safe_hold', m.SAFE_HOLD, requests.append)
+    publish_uplift = transport.publisher(uplift_topic(0), m.UPLIFT)
+    for step, height in enumerate((0.140, 0.145)):         # within 150 mm; predicted 5 ms ahead: 170 mm
+        publish_uplift(m.message_class(m.UPLIFT)(header=m.header(step * 1_000_000, 'catenary'), step=step,
+                                                 position=10.0, height=height, velocity=0.0))
+        transport.spin_once()
+        if step == 0:
+            _, sender = rig.recvfrom(100)
+            rig.sendto(p.encode(p.Header(p.MEASUREMENT, 0, 0, 0, 0), p.Measurement(50.0, 0.140)), sender)
+            relay.service(1.0)
+    transport.spin_once()
+    header, hold = p.decode(rig.recv(200))
+    assert isinstance(hold, p.Hold) and hold.code == p.HOLD_REASONS['limit'] and hold.position == 0.140
+    assert requests[0].cause == 'limit' and 'commanded position 170.0 mm beyond the limit 150 mm' in requests[0].reason
+    link.close()
+    rig.close()
+
+
+def test_a_hold_before_any_command_sends_no_position_over_topics():
+    from catenary_sim.hil.links import TopicControllerLink
+    transport = InProcessTransport()
+    topics = {'command': '/c', 'measurement': '/w', 'hold': '/h'}
+    link = TopicControllerLink(transport, topics, 1_000_000)
+    commands, holds = [], []
+    transport.subscribe('/c', 'std_msgs/msg/Float64MultiArray', commands.append)
+    transport.subscribe('/h', 'std_msgs/msg/String', holds.append)
+    link.send_hold(0, 0, math.nan, 3, 'controller silent')
+    link.send_hold(5, 5_000_000, 0.01, 1, 'limit')
+    transport.spin_once()
+    assert [list(c.data) for c in commands] == [[0.01, 0.0, 0.005]] and [h.data for h in holds] == [
+        'controller silent', 'limit']

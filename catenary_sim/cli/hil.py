@@ -9,6 +9,7 @@ import argparse
 import sys
 import threading
 from collections.abc import Sequence
+from typing import Any
 
 from catenary_sim.hil.links import DEFAULT_RIG_PORT, LOOPBACK, parse_address
 from catenary_sim.nodes.relay import DEFAULT_TOPICS, INTERFACES, RelaySettings, relay_problems
@@ -160,7 +161,20 @@ def fill_rig_parser(parser: argparse.ArgumentParser) -> None:
 def rig_emulator(args: argparse.Namespace, stop: threading.Event | None = None, ros_argv: Sequence[str] = ()
                  ) -> int:
     """Serve one run's commands until a hold (or ``stop``); ``ros_argv``: ROS arguments for rclpy."""
-    from catenary_sim.cli.nodes import node_transport
+    from catenary_sim.cli.nodes import node_transport, uses_ros
+
+    # under ROS the node is made first: its parameters set the options (the interface among them)
+    transport = node_transport(args, list(ros_argv), 'rig_emulator') if uses_ros(args) else None
+    try:
+        if args.interface == 'topics' and transport is None:
+            transport = node_transport(args, [], 'rig_emulator')
+        return _serve_rig(args, stop, transport)
+    finally:
+        if transport is not None:
+            transport.close()
+
+
+def _serve_rig(args: argparse.Namespace, stop: threading.Event | None, transport: Any) -> int:
     from catenary_sim.cli.run import settings_from_args
     from catenary_sim.config import load_scenario
     from catenary_sim.dynamics import exchange_step_ns
@@ -176,7 +190,10 @@ def rig_emulator(args: argparse.Namespace, stop: threading.Event | None = None, 
     label = f'rig-emulator {args.index}'
     if args.interface == 'udp':
         host, port = address(args.listen, '--listen')
-        server = UdpRigServer(responder, (host, port + args.index if port else 0))
+        try:
+            server = UdpRigServer(responder, (host, port + args.index if port else 0))
+        except OSError as error:
+            raise RunError(f'--listen: {error}') from None
         print(f'{label}: listening on udp {server.address[0]}:{server.address[1]}', flush=True)
         try:
             reason = server.serve(stop, args.idle_timeout)
@@ -184,21 +201,17 @@ def rig_emulator(args: argparse.Namespace, stop: threading.Event | None = None, 
             server.close()
         rejected = server.counts
     else:
-        transport = node_transport(args, list(ros_argv), 'rig_emulator')
         topics = {kind: getattr(args, f'{kind}_topic').format(index=args.index)
                   for kind in ('command', 'measurement', 'hold')}
         server_topics = TopicRigServer(responder, transport, topics, exchange_step_ns(settings.exchange_step))
         transport.announce('rig_emulator', f'/pantograph_{args.index}')
         print(f'{label}: on topics {topics["command"]} -> {topics["measurement"]}', flush=True)
-        try:
-            idle = 0.0
-            while responder.held is None and not (stop is not None and stop.is_set()):
-                idle = 0.0 if transport.spin_once(timeout=0.1) else idle + 0.1
-                if idle > args.idle_timeout:
-                    raise TimeoutError(f'{label}: no command for {args.idle_timeout:g} s')
-            transport.flush()
-        finally:
-            transport.close()
+        idle = 0.0
+        while responder.held is None and not (stop is not None and stop.is_set()):
+            idle = 0.0 if transport.spin_once(timeout=0.1) else idle + 0.1
+            if idle > args.idle_timeout:
+                raise TimeoutError(f'{label}: no command for {args.idle_timeout:g} s')
+        transport.flush()
         reason, rejected = responder.held, server_topics.counts
     print(f'{label}: answered {responder.expected_step} steps; hold: {reason}; dropped {responder.counts}; '
           f'rejected {rejected}', flush=True)

@@ -105,10 +105,14 @@ def parse_node_args(parser: argparse.ArgumentParser, argv: Sequence[str] | None)
     return parser.parse_args(flags), argv
 
 
+def uses_ros(args: argparse.Namespace) -> bool:
+    """Whether the node runs on rclpy (and takes ROS parameters) rather than on Cyclone DDS."""
+    return args.transport == 'ros' or (args.transport == 'auto' and _rclpy_available())
+
+
 def node_transport(args: argparse.Namespace, argv: list[str], node_name: str) -> Any:
     """The transport the flags ask for; under ROS its node's parameters override the flags of the same name."""
-    use_ros = args.transport == 'ros' or (args.transport == 'auto' and _rclpy_available())
-    if not use_ros:
+    if not uses_ros(args):
         from catenary_sim.transport.dds import DdsTransport   # cyclonedds: only where DDS is used
 
         config = args.dds_config.read_text(encoding='utf-8') if args.dds_config else None

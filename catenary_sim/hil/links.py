@@ -11,7 +11,8 @@ Topics (names remappable; defaults under the pantograph's namespace, catenary_si
 - measurement ``geometry_msgs/WrenchStamped`` on ``/pantograph_<i>/rig/wrench``: header.stamp = the t_k of
   the command it answers, wrench.force.z = the contact force on the wire (N, up positive);
 - hold ``std_msgs/String`` on ``/pantograph_<i>/rig/hold``: the reason; a last command with velocity 0
-  at the hold position goes before it, so a position controller that ignores the String holds there too.
+  at the hold position goes before it (unless none was ever commanded), so a position controller that
+  ignores the String holds there too.
 """
 from __future__ import annotations
 
@@ -57,8 +58,13 @@ class DatagramSocket:
     """A UDP socket speaking the rig protocol: numbered datagrams out, checked datagrams in."""
 
     def __init__(self, bind: tuple[str, int]):
+        """OSError naming the address if it cannot be bound (in use, not this machine's)."""
         self.socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.socket.bind(bind)
+        try:
+            self.socket.bind(bind)
+        except OSError as error:
+            self.socket.close()
+            raise OSError(f'cannot bind udp {bind[0]}:{bind[1]} ({error.strerror})') from None
         self.socket.setblocking(False)
         self.counts = {category: 0 for category in (*p.REJECTIONS, 'duplicate', 'out_of_order', 'unexpected')}
         self._sequence = 0
@@ -108,8 +114,15 @@ class UdpControllerLink:
     (the socket is connected, so the kernel drops datagrams from anyone else)."""
 
     def __init__(self, rig: tuple[str, int], bind_host: str = LOOPBACK):
+        """OSError (with the addresses) if the socket cannot be bound or ``rig`` not reached from it."""
         self._datagrams = DatagramSocket((bind_host, 0))
-        self._datagrams.socket.connect(rig)
+        try:
+            self._datagrams.socket.connect(rig)
+        except OSError as error:
+            self._datagrams.close()
+            raise OSError(f'rig {rig[0]}:{rig[1]} cannot be reached from {bind_host} ({error.strerror}); a rig '
+                          'on a network needs the address of this machine on that network as the bind '
+                          'address') from None
         self.counts = self._datagrams.counts
         self.on_measurement: MeasurementCallback | None = None
 
@@ -130,6 +143,9 @@ class UdpControllerLink:
         for header, payload, _ in self._datagrams.receive(timeout):
             if not isinstance(payload, p.Measurement):
                 self.counts['unexpected'] += 1
+                continue
+            if not math.isfinite(payload.force):
+                self.counts['malformed'] += 1      # a measurement without a force
                 continue
             assert self.on_measurement is not None
             self.on_measurement(header.step, payload)
@@ -156,7 +172,9 @@ class TopicControllerLink:
         self._command(command_message(position, velocity, sim_time_ns))
 
     def send_hold(self, step: int, sim_time_ns: int, position: float, code: int, reason: str) -> None:
-        self._command(command_message(position, 0.0, sim_time_ns))
+        """A last command at ``position`` with velocity 0 (none before any command: NaN), then the reason."""
+        if math.isfinite(position):
+            self._command(command_message(position, 0.0, sim_time_ns))
         self._hold(m.message_class(STRING)(data=reason))
 
     def _on_wrench(self, message: Any) -> None:

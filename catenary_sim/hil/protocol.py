@@ -22,9 +22,9 @@ then the kind's payload, then a CRC-32 (zlib, IEEE 802.3) of every byte before i
   float64 actuator position (m), float64 head height (m), float64 head velocity (m/s) (NaN when the rig
   does not measure it), uint64 echo (the send time of the command it answers, ns, for round-trip times),
   uint32 flags (bit 0 in contact, 1 stroke saturated, 2 velocity saturated, 3 force saturated), uint32 0.
-- hold (120 bytes): float64 position (m, where to hold: the last commanded one; NaN before any command:
-  where it is), uint32 reason code
-  (``HOLD_REASONS``), uint32 0, 64 bytes reason text (UTF-8, zero padded). The rig holds and the run ends.
+- hold (184 bytes): float64 position (m, where to hold: the last commanded one; NaN before any command:
+  where it is), uint32 reason code (``HOLD_REASONS``), uint32 0, 128 bytes reason text (UTF-8, zero
+  padded, cut at a character boundary). The rig holds and the run ends.
 
 A measurement answers the command of the same step index. What is not exactly one of these datagrams is
 rejected with a category (``PacketError.category``): ``truncated``, ``malformed`` (another protocol, an
@@ -43,9 +43,12 @@ COMMAND, MEASUREMENT, HOLD = 1, 2, 3
 
 _HEADER = struct.Struct('!4sHHIQQQ')
 _CRC = struct.Struct('!I')
-_PAYLOADS = {COMMAND: struct.Struct('!dd'), MEASUREMENT: struct.Struct('!ddddQII'), HOLD: struct.Struct('!dII64s')}
+_PAYLOADS = {COMMAND: struct.Struct('!dd'), MEASUREMENT: struct.Struct('!ddddQII'), HOLD: struct.Struct('!dII128s')}
 SIZES = {kind: _HEADER.size + payload.size + _CRC.size for kind, payload in _PAYLOADS.items()}
 """Datagram size in bytes, by kind."""
+
+REASON_BYTES = 128
+"""Room for a hold's reason text."""
 
 IN_CONTACT, STROKE_SATURATED, VELOCITY_SATURATED, FORCE_SATURATED = 1, 2, 4, 8
 """Measurement flag bits."""
@@ -118,7 +121,7 @@ def encode(header: Header, payload: Payload) -> bytes:
         body = _PAYLOADS[MEASUREMENT].pack(payload.force, payload.actuator_position, payload.head_height,
                                            payload.head_velocity, payload.echo_ns, payload.flags, 0)
     else:
-        text = payload.reason.encode('utf-8')[:64]
+        text = payload.reason.encode('utf-8')[:REASON_BYTES].decode('utf-8', errors='ignore').encode('utf-8')
         body = _PAYLOADS[HOLD].pack(payload.position, payload.code, 0, text)
     data = head + body
     return data + _CRC.pack(zlib.crc32(data))

@@ -14,6 +14,7 @@ the reason goes to every pantograph (relays forward it to their controllers), no
 from __future__ import annotations
 
 import gc
+import math
 import sys
 import time
 from collections.abc import Callable
@@ -196,7 +197,9 @@ class CatenaryNode:
             return
         self._forces[index] = message
         self.record(contact_force_topic(index), m.CONTACT_FORCE, message, self.time_ns)
-        if self.limits is not None and not abs(message.force) <= self.limits.max_contact_force:
+        if not math.isfinite(message.force):
+            self.hold('other', f'contact force {message.force} N from pantograph_{index} is not a number')
+        elif self.limits is not None and not abs(message.force) <= self.limits.max_contact_force:
             self.hold('limit', f'contact force {message.force:.1f} N at pantograph_{index} beyond the limit '
                       f'{self.limits.max_contact_force:g} N')
         elif all(f is not None for f in self._forces):

@@ -21,6 +21,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from catenary_sim import messages as m
+from catenary_sim.config import SafetyLimits, Scenario
 from catenary_sim.hil import protocol as p
 from catenary_sim.hil.compensation import DelayCompensator
 from catenary_sim.dynamics import exchange_step_ns
@@ -28,6 +29,7 @@ from catenary_sim.hil.links import DEFAULT_RIG_PORT, LOOPBACK, MeasurementCallba
     UdpControllerLink
 from catenary_sim.nodes.pantograph import PantographEndpoint
 from catenary_sim.pantograph import ContactState
+from catenary_sim.simulation import RunError
 from catenary_sim.transport import Transport
 
 
@@ -56,12 +58,15 @@ class RelayNode(PantographEndpoint):
     """Pantograph ``index`` answered by the controller behind ``link``."""
 
     def __init__(self, index: int, link: ControllerLink, transport: Transport, timeout: float,
-                 compensator: DelayCompensator | None = None):
-        """``timeout``: s a command may stay unanswered; ``compensator``: delay compensation, or None."""
+                 compensator: DelayCompensator | None = None, limits: SafetyLimits | None = None):
+        """``timeout``: s a command may stay unanswered; ``compensator``: delay compensation, or None;
+        ``limits``: the scenario's, checked on every command (the compensated one is not the wire the
+        catenary checks)."""
         super().__init__(index, transport)
         self.link = link
         self.timeout = timeout
         self.compensator = compensator
+        self.limits = limits
         self.counts.update({'awaiting_controller': 0, 'stale_measurement': 0, 'early_measurement': 0,
                             'duplicate_measurement': 0, 'negative_force': 0, 'commands_resent': 0})
         self.latencies: list[float] = []
@@ -87,10 +92,25 @@ class RelayNode(PantographEndpoint):
     def _respond(self, uplift: Any) -> None:
         height, velocity = (uplift.height, uplift.velocity) if self.compensator is None else \
             self.compensator.command(uplift.height)
+        if (breach := self._breach(height, velocity)) is not None:
+            self.request_hold('limit', breach)
+            self.hold_controller('limit', breach)
+            return
         self._pending, self._commanded = uplift, height
         self._sent = self._resent = time.perf_counter()
         self._command = (uplift.step, m.time_ns(uplift.header.stamp), height, velocity)
         self.link.send_command(*self._command)
+
+    def _breach(self, position: float, velocity: float) -> str | None:
+        """The limit a command would breach, or None."""
+        if self.limits is None:
+            return None
+        if not abs(position) <= self.limits.max_uplift:
+            return (f'commanded position {position * 1e3:.1f} mm beyond the limit {self.limits.max_uplift * 1e3:g} '
+                    'mm')
+        if not abs(velocity) <= self.limits.max_uplift_rate:
+            return f'commanded velocity {velocity:.3f} m/s beyond the limit {self.limits.max_uplift_rate:g} m/s'
+        return None
 
     def on_measurement(self, step: int, measurement: p.Measurement) -> None:
         """The controller's answer: step k's contact force if it answers step k, once."""
@@ -174,9 +194,15 @@ class RelaySettings:
     """udp: the address the relay's socket binds to."""
 
 
-def relay_problems(settings: RelaySettings) -> list[str]:
-    """Problems with relay settings, one sentence each, naming the setting and the value."""
+def relay_problems(settings: RelaySettings, pantographs: int = 1) -> list[str]:
+    """Problems with relay settings for ``pantographs`` relays, one sentence each, naming the setting and
+    the value."""
     problems = []
+    if settings.interface == 'udp' and not 0 < settings.rig[1] <= 65536 - pantographs:
+        problems.append(f'rig: got port {settings.rig[1]}; {pantographs} pantograph(s) need ports PORT … PORT + '
+                        f'{pantographs - 1}, so 1 to {65536 - pantographs}')
+    if settings.contact_stiffness is not None and not settings.contact_stiffness > 0:
+        problems.append(f'rig contact stiffness: got {settings.contact_stiffness:g} N/m; expected > 0 N/m')
     if settings.interface not in INTERFACES:
         problems.append(f'relay: got {settings.interface!r}; expected one of {", ".join(INTERFACES)}')
     if not settings.timeout > 0:
@@ -187,22 +213,26 @@ def relay_problems(settings: RelaySettings) -> list[str]:
 
 
 def make_relay(index: int, settings: RelaySettings, transport: Transport, exchange_step: float,
-               contact_stiffness: float) -> RelayNode:
-    """The relay node of pantograph ``index``, its link open; ``contact_stiffness`` (N/m): the scenario's,
-    used by the compensation unless the settings give the rig's own."""
-    problems = relay_problems(settings)
+               scenario: Scenario) -> RelayNode:
+    """The relay node of pantograph ``index``, its link open; the scenario's contact stiffness serves the
+    compensation unless the settings give the rig's own, its safety limits are checked on the commands."""
+    problems = relay_problems(settings, index + 1)
     if problems:
-        raise ValueError('; '.join(problems))
+        raise RunError('; '.join(problems))
     link: ControllerLink
     if settings.interface == 'udp':
         host, port = settings.rig
-        link = UdpControllerLink((host, port + index), settings.bind_host)
+        try:
+            link = UdpControllerLink((host, port + index), settings.bind_host)
+        except OSError as error:
+            raise RunError(f'rig: {error}') from None
     else:
         topics = {kind: name.format(index=index) for kind, name in (
             ('command', settings.command_topic), ('measurement', settings.measurement_topic),
             ('hold', settings.hold_topic))}
         link = TopicControllerLink(transport, topics, exchange_step_ns(exchange_step))
-    stiffness = (settings.contact_stiffness or contact_stiffness) if settings.force_correction else None
+    stiffness = scenario.pantograph.contact_stiffness if settings.contact_stiffness is None else \
+        settings.contact_stiffness
     compensator = None if settings.compensation is None else DelayCompensator(
-        settings.compensation, exchange_step, stiffness)
-    return RelayNode(index, link, transport, settings.timeout, compensator)
+        settings.compensation, exchange_step, stiffness if settings.force_correction else None)
+    return RelayNode(index, link, transport, settings.timeout, compensator, scenario.safety)

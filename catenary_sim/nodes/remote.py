@@ -8,6 +8,7 @@ peer and the step, after which the catenary side closes its recording (an incomp
 """
 from __future__ import annotations
 
+import sys
 import time
 from pathlib import Path
 
@@ -75,14 +76,14 @@ def serve_pantograph(scenario: Scenario, settings: RunSettings, index: int, tran
     if relay is None:
         node = PantographNode(index, make_pantographs(scenario, settings)[index], transport)
     else:
-        node = make_relay(index, relay, transport, settings.exchange_step,
-                          scenario.pantograph.contact_stiffness)
+        node = make_relay(index, relay, transport, settings.exchange_step, scenario)
     steps = exchange_steps(*run_span(scenario, settings), settings)
     transport.announce('pantograph_node', f'/pantograph_{index}')
-    transport.wait_for(lambda: transport.matched(contact_force_topic(index)) > 0 and all(transport.readers_matched()),
-                       startup_timeout, f'the catenary node did not appear for /pantograph_{index}')
-    heard = time.monotonic()
     try:
+        transport.wait_for(lambda: transport.matched(contact_force_topic(index)) > 0 and
+                           all(transport.readers_matched()), startup_timeout,
+                           f'the catenary node did not appear for /pantograph_{index}')
+        heard = time.monotonic()
         while node.expected_step < steps and node.held is None:
             if isinstance(node, RelayNode) and node.awaiting:
                 node.service(SERVICE_WAIT)         # the controller's answer (and its watchdog)
@@ -92,16 +93,18 @@ def serve_pantograph(scenario: Scenario, settings: RunSettings, index: int, tran
                 heard = time.monotonic()
             # before step 0 the catenary may still be waiting for other pantographs: the start-up timeout holds
             elif time.monotonic() - heard > (timeout if node.expected_step else startup_timeout):
-                reason = f'the catenary node is silent; pantograph_{index} waited for step {node.expected_step}'
-                if isinstance(node, RelayNode):
-                    node.hold_controller('peer silent', reason)
-                raise PeerSilent(reason)
+                raise PeerSilent(f'the catenary node is silent; pantograph_{index} waited for step '
+                                 f'{node.expected_step}')
     finally:
         if isinstance(node, RelayNode):
+            error = sys.exc_info()[1]
             if node.expected_step == steps:
                 node.hold_controller('run complete', 'run complete')
-            else:
-                node.hold_controller('interrupted', 'the relay was stopped')
+            elif isinstance(error, KeyboardInterrupt):
+                node.hold_controller('interrupted', 'interrupted (Ctrl-C or SIGTERM)')
+            elif error is not None:
+                node.hold_controller('peer silent' if isinstance(error, (PeerSilent, TimeoutError)) else 'other',
+                                     str(error))
             node.link.close()
         transport.flush()
     return node

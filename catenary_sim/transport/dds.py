@@ -222,8 +222,9 @@ class DdsTransport:
         for writer in self._writers.values():
             try:
                 writer.wait_for_acks(duration(seconds=timeout))
-            except AttributeError:   # cyclonedds 11.0.1 fails so where it means "timed out" (a reader is gone)
-                pass
+            except AttributeError as error:   # cyclonedds 11.0.1 fails so where it means "timed out": a
+                if 'DDS_RETCODE_TIMEOUT' not in str(error):   # reader went away; anything else is a bug
+                    raise
 
     def close(self) -> None:
         self._waitset = None  # type: ignore[assignment]
