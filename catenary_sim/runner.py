@@ -159,7 +159,8 @@ def run_in_process(scenario: Scenario, settings: RunSettings, directory: Path,
             endpoints: list[PantographEndpoint] = [PantographNode(i, pantograph, transport) for i, pantograph
                                                    in enumerate(make_pantographs(scenario, settings))]
         else:
-            endpoints = [make_relay(i, relay, transport, settings.exchange_step, scenario)
+            endpoints = [make_relay(i, relay, transport, settings.exchange_step, scenario,
+                                    settings.safety_limits)
                          for i in range(settings.pantographs)]
         relays = [e for e in endpoints if isinstance(e, RelayNode)]
         try:
@@ -226,8 +227,7 @@ def _summary(scenario: Scenario, settings: RunSettings, side: CatenarySide, node
         'pantographs': statistics,
         'lockstep_dropped': dict(node.counts),
         'safe_hold': node.safe_hold,
-        'safety_limits': None if side.model.scenario.safety is None else
-        dataclasses.asdict(side.model.scenario.safety),
+        'safety_limits': None if node.limits is None else dataclasses.asdict(node.limits),
         'recorded_messages': messages,
         'wall_s': wall,
         'setup_s': setup,

@@ -45,6 +45,9 @@ class RunSettings:
     """Position of the last pantograph at t = 0; None: the start of the second span."""
     end: float | None = None
     """The run stops when the last pantograph reaches it; None: the end of the analysis window."""
+    safety_limits: bool = True
+    """Check the scenario's safety limits (a breach stops the run with a safe hold); off for offline
+    studies beyond a rig's limits."""
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, **overrides: object) -> RunSettings:

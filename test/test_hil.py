@@ -534,3 +534,11 @@ def test_a_hold_before_any_command_sends_no_position_over_topics():
     transport.spin_once()
     assert [list(c.data) for c in commands] == [[0.01, 0.0, 0.005]] and [h.data for h in holds] == [
         'controller silent', 'limit']
+
+
+def test_an_offline_study_can_go_beyond_the_limits(scenarios, tmp_path):
+    scenario = scenarios['seed_tgv']
+    scenario = dataclasses.replace(scenario, safety=dataclasses.replace(scenario.safety, max_contact_force=100.0))
+    result = run_in_process(scenario, _short(scenario, safety_limits=False), tmp_path / 'offline')
+    assert result.summary['complete'] and result.summary['safety_limits'] is None
+    assert _bag_series(result.directory).force.max() > 100.0

@@ -226,6 +226,7 @@ def rig_process_arguments(args: argparse.Namespace) -> list[str]:
 def node_arguments(args: argparse.Namespace) -> list[str]:
     """The flags every node of a launch gets."""
     flags = ['--real-time'] if args.real_time else []
+    flags += ['--no-safety-limits'] if args.no_safety_limits else []
     flags += ['--scenario', args.config, '--stepper', args.stepper, '--contact', args.contact,
              '--exchange-step', repr(args.exchange_step), '--modal-fmax', repr(args.modal_fmax),
              '--domain', str(args.domain), '--timeout', repr(args.timeout)]

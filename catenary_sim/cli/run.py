@@ -34,6 +34,8 @@ def add_run_options(parser: argparse.ArgumentParser) -> None:
                         help=f'with --stepper modal: keep every mode below this (default {DEFAULT_MODAL_FMAX:g} Hz)')
     parser.add_argument('--real-time', action='store_true',
                         help='pace the exchange steps to the wall clock; record deadline misses and latency')
+    parser.add_argument('--no-safety-limits', action='store_true',
+                        help="do not check the scenario's safety limits (an offline study beyond a rig's limits)")
     parser.add_argument('--time-step', type=float, metavar='S',
                         help='catenary time step in s, dividing the exchange step (default: the largest stable '
                              'one with a 10 %% margin)')
@@ -69,7 +71,8 @@ def settings_from_args(scenario: Any, args: argparse.Namespace, speed_kmh: float
     return RunSettings.from_scenario(
         scenario, speed=None if kmh is None else kmh * KMH, pantographs=getattr(args, 'pantographs', None),
         spacing=getattr(args, 'spacing', None), stepper=args.stepper, contact=args.contact,
-        exchange_step=args.exchange_step, catenary_time_step=args.time_step, modal_fmax=args.modal_fmax)
+        exchange_step=args.exchange_step, catenary_time_step=args.time_step, modal_fmax=args.modal_fmax,
+        safety_limits=not args.no_safety_limits)
 
 
 def default_directory(name: str, settings: RunSettings) -> Path:

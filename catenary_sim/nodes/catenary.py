@@ -119,6 +119,7 @@ def hold_request_topic(index: int) -> str:
 
 
 SAFE_HOLD_TOPIC = '/catenary/safe_hold'
+LIMITS_HINT = " (the scenario's safety section; --no-safety-limits for an offline study)"
 
 
 class SafeHoldError(RuntimeError):
@@ -139,7 +140,7 @@ class CatenaryNode:
         self.step = 0
         self.finished = False
         self.counts = {'stale': 0, 'early': 0, 'duplicate': 0}
-        self.limits = side.model.scenario.safety
+        self.limits = side.model.scenario.safety if side.settings.safety_limits else None
         self.safe_hold: str | None = None
         """The reason of the safe hold that stopped the run, if one did."""
         self.safe_hold_cause: str | None = None
@@ -201,7 +202,7 @@ class CatenaryNode:
             self.hold('other', f'contact force {message.force} N from pantograph_{index} is not a number')
         elif self.limits is not None and not abs(message.force) <= self.limits.max_contact_force:
             self.hold('limit', f'contact force {message.force:.1f} N at pantograph_{index} beyond the limit '
-                      f'{self.limits.max_contact_force:g} N')
+                      f'{self.limits.max_contact_force:g} N{LIMITS_HINT}')
         elif all(f is not None for f in self._forces):
             self._advance()
 
@@ -228,10 +229,10 @@ class CatenaryNode:
         for i, (height, velocity) in enumerate(zip(wire.height, wire.velocity)):
             if not abs(height) <= self.limits.max_uplift:
                 return (f'contact-wire height {height * 1e3:.1f} mm at pantograph_{i} beyond the limit '
-                        f'{self.limits.max_uplift * 1e3:g} mm')
+                        f'{self.limits.max_uplift * 1e3:g} mm{LIMITS_HINT}')
             if not abs(velocity) <= self.limits.max_uplift_rate:
                 return (f'contact-wire velocity {velocity:.3f} m/s at pantograph_{i} beyond the limit '
-                        f'{self.limits.max_uplift_rate:g} m/s')
+                        f'{self.limits.max_uplift_rate:g} m/s{LIMITS_HINT}')
         return None
 
     def _advance(self) -> None:

@@ -213,9 +213,10 @@ def relay_problems(settings: RelaySettings, pantographs: int = 1) -> list[str]:
 
 
 def make_relay(index: int, settings: RelaySettings, transport: Transport, exchange_step: float,
-               scenario: Scenario) -> RelayNode:
+               scenario: Scenario, safety_limits: bool = True) -> RelayNode:
     """The relay node of pantograph ``index``, its link open; the scenario's contact stiffness serves the
-    compensation unless the settings give the rig's own, its safety limits are checked on the commands."""
+    compensation unless the settings give the rig's own, its safety limits (unless ``safety_limits`` is
+    False) are checked on the commands."""
     problems = relay_problems(settings, index + 1)
     if problems:
         raise RunError('; '.join(problems))
@@ -235,4 +236,5 @@ def make_relay(index: int, settings: RelaySettings, transport: Transport, exchan
         settings.contact_stiffness
     compensator = None if settings.compensation is None else DelayCompensator(
         settings.compensation, exchange_step, stiffness if settings.force_correction else None)
-    return RelayNode(index, link, transport, settings.timeout, compensator, scenario.safety)
+    return RelayNode(index, link, transport, settings.timeout, compensator,
+                     scenario.safety if safety_limits else None)

@@ -76,7 +76,8 @@ def serve_pantograph(scenario: Scenario, settings: RunSettings, index: int, tran
     if relay is None:
         node = PantographNode(index, make_pantographs(scenario, settings)[index], transport)
     else:
-        node = make_relay(index, relay, transport, settings.exchange_step, scenario)
+        node = make_relay(index, relay, transport, settings.exchange_step, scenario,
+                          settings.safety_limits)
     steps = exchange_steps(*run_span(scenario, settings), settings)
     transport.announce('pantograph_node', f'/pantograph_{index}')
     try:
