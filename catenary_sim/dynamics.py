@@ -49,10 +49,23 @@ def slack_droppers(model: CatenaryModel) -> TensionOnlySprings | None:
 
 @dataclass(frozen=True)
 class WireState:
-    """The contact wire at the contact points: height above its support level (m) and velocity (m/s)."""
+    """The contact wire at the contact points: height above its support level (m) and its rate of change
+    at the moving points (m/s)."""
 
     height: Array
     velocity: Array
+
+
+@dataclass(frozen=True)
+class WirePoint:
+    """The contact wire's interpolation at one point: reduced DOFs, their shape-function weights and the
+    weights' derivatives along the line (1/m), the design height (m) and design slope there."""
+
+    dofs: IntArray
+    shape: Array
+    slope: Array
+    design_height: float
+    design_slope: float
 
 
 class ContactPoints:
@@ -79,18 +92,25 @@ class ContactPoints:
 
     def weights(self, position: float) -> tuple[IntArray, Array, float]:
         """Reduced DOFs, weights, and the design height (m) of the contact wire at ``position`` (m)."""
+        point = self.point(position)
+        return point.dofs, point.shape, point.design_height
+
+    def point(self, position: float) -> WirePoint:
+        """The interpolation of the contact wire at ``position`` (m), with its derivative along the line."""
         x = self._x
         if not x[0] <= position <= x[-1]:
             raise ValueError(f'contact point: got x = {position:g} m; it must lie on the line, '
                              f'{x[0]:g} m ≤ x ≤ {x[-1]:g} m')
         element = min(bisect.bisect_right(self._nodes, position) - 1, len(x) - 2)
         length = x[element + 1] - x[element]
-        shape = self.model.element.shape(np.array([(position - x[element]) / length]), np.array([length]))[0]
+        xi, lengths = np.array([(position - x[element]) / length]), np.array([length])
+        shape = self.model.element.shape(xi, lengths)[0]
+        slope = self.model.element.slope(xi, lengths)[0]
         full = self._local + self._k * element
-        design = float(shape @ self._design[full])
         reduced = self.reduced_of_full[full]
         keep = reduced >= 0
-        return reduced[keep], shape[keep], design
+        return WirePoint(reduced[keep], shape[keep], slope[keep], float(shape @ self._design[full]),
+                         float(slope @ self._design[full]))
 
 
 class CatenaryDynamics:
@@ -143,13 +163,18 @@ class CatenaryDynamics:
         return self.stepper.state.step * self.time_step
 
     def wire_state(self, positions: Array) -> WireState:
-        """Height (m) and velocity (m/s) of the contact wire at ``positions`` (m) now."""
-        heights, velocities = [], []
+        """Height (m) of the contact wire at the contact points ``positions`` (m) now, and its rate (m/s) as
+        the points move on at the train's speed V: the wire's vertical velocity there plus V times its slope
+        (the total derivative d/dt w(x + V t, t), what a head on the wire, or an actuator standing in for
+        it, moves at)."""
+        heights, rates = [], []
         for position in positions:
-            dofs, weights, design = self.points.weights(position)
-            heights.append(design + weights @ self.stepper.displacement(dofs))
-            velocities.append(weights @ self.stepper.velocity(dofs))
-        return WireState(np.array(heights), np.array(velocities))
+            point = self.points.point(position)
+            displacement = self.stepper.displacement(point.dofs)
+            heights.append(point.design_height + point.shape @ displacement)
+            slope = point.design_slope + point.slope @ displacement
+            rates.append(point.shape @ self.stepper.velocity(point.dofs) + self.speed * slope)
+        return WireState(np.array(heights), np.array(rates))
 
     def advance(self, positions: Array, forces: Array) -> None:
         """One exchange step: the contact forces (N) held while the points move on from ``positions`` (m).

@@ -32,6 +32,9 @@ class WireElement(Protocol):
     def shape(self, xi: Array, length: Array) -> Array:
         """Shape functions (n, k) at local coordinates xi in [0, 1] of elements of the given lengths."""
 
+    def slope(self, xi: Array, length: Array) -> Array:
+        """Their derivatives along the line (n, k), 1/m (and 1 for rotational DOFs)."""
+
 
 class StringElement:
     """Two-node string under tension T: the paper's lumped-mass model (Eq. 12) with lumped mass.
@@ -54,6 +57,9 @@ class StringElement:
 
     def shape(self, xi: Array, length: Array) -> Array:
         return np.stack([1.0 - xi, xi], axis=1)
+
+    def slope(self, xi: Array, length: Array) -> Array:
+        return np.stack([-1.0 / length, 1.0 / length], axis=1)
 
 
 class BeamElement:
@@ -94,6 +100,12 @@ class BeamElement:
                          length * (xi - 2 * xi**2 + xi**3),
                          3 * xi**2 - 2 * xi**3,
                          length * (xi**3 - xi**2)], axis=1)
+
+    def slope(self, xi: Array, length: Array) -> Array:
+        return np.stack([(6 * xi**2 - 6 * xi) / length,
+                         1 - 4 * xi + 3 * xi**2,
+                         (6 * xi - 6 * xi**2) / length,
+                         3 * xi**2 - 2 * xi], axis=1)
 
     @staticmethod
     def _rotation_scaling(length: Array) -> Array:

@@ -73,6 +73,14 @@ def check_settings(scenario: Scenario, settings: RunSettings) -> list[str]:
         problems.append(f'stepper: got {settings.stepper!r}; expected one of {", ".join(STEPPERS)}')
     if settings.contact not in CONTACT_MODELS:
         problems.append(f'contact: got {settings.contact!r}; expected one of {", ".join(CONTACT_MODELS)}')
+    elif settings.contact == 'kinematic':
+        node_mass = scenario.contact_wire.linear_mass * scenario.discretisation.element_length
+        problems.append(f"contact: 'kinematic' (the head following the wire) is unstable when lock-stepped with "
+                        f'a flexible catenary: the head ({scenario.pantograph.masses[0]:g} kg) rides on contact-wire '
+                        f'nodes of {node_mass:.2g} kg, and a force computed from the wire\'s last acceleration '
+                        'comes back amplified by about their ratio every step; use penalty (the scenario\'s '
+                        'contact stiffness). The kinematic contact serves a prescribed wire (the rigid-wire '
+                        'model of catenary_sim.pantograph)')
     start, end = run_span(scenario, settings)
     if start < 0 or end <= start:
         problems.append(f'start/end: the last pantograph would run from {start:g} m to {end:g} m; expected '

@@ -87,3 +87,30 @@ def test_pantocat_is_in_the_benchmark_region(pantocat_runs):
     assert statistics['loss_of_contact_pct'] == 0.0
     assert statistics['mean_N'] == pytest.approx(0.00097 * 320**2 + 70, rel=0.02)
     assert 40 < statistics['std_N'] < 80
+
+
+def test_kinematic_contact_is_refused_on_a_flexible_catenary(scenarios, tmp_path):
+    # lock-stepped with an FE wire the kinematic contact diverges (it did on every shipped scenario): the
+    # force from the wire's last acceleration comes back amplified by m_head / m_node ≈ 40 every step
+    from catenary_sim.simulation import RunError
+    scenario = scenarios['seed_tgv']
+    with pytest.raises(RunError, match=r"contact: 'kinematic' .* unstable .* the head \(10 kg\) rides on "
+                                       r'contact-wire nodes of 0.25 kg'):
+        run_in_process(scenario, RunSettings.from_scenario(scenario, contact='kinematic'), tmp_path / 'k')
+
+
+def test_the_wire_rate_is_the_derivative_along_the_moving_contact_point(models):
+    # at rest in its static equilibrium the wire has no velocity: its rate under a point moving at V is
+    # V times its slope, which a central difference of heights 1 mm apart gives to O(δ²) (beam: C¹ inside
+    # an element, and within one element here)
+    from catenary_sim.dynamics import CatenaryDynamics
+    model = models['pantocat']
+    speed = 80.0
+    dynamics = CatenaryDynamics(model, 'central-difference', 1e-3, speed)
+    dynamics.start(np.array([300.0]), np.array([0.0]))
+    for x in (302.1, 310.37, 327.6):
+        delta = 5e-4
+        heights = dynamics.wire_state(np.array([x - delta, x + delta])).height
+        rate = dynamics.wire_state(np.array([x])).velocity[0]
+        assert rate == pytest.approx(speed * (heights[1] - heights[0]) / (2 * delta), rel=1e-5, abs=1e-9)
+        assert abs(rate) > 1e-4      # not a trivial zero: the sag between droppers slopes

@@ -247,7 +247,7 @@ def test_topic_interface_speaks_standard_types(scenarios):
 
 def test_the_compensator_predicts_a_ramp_and_corrects_the_penalty_force_exactly():
     compensator = DelayCompensator(0.003, DT, 50_000.0)
-    commands = [compensator.command(0.001 * k) for k in range(10)]
+    commands = [compensator.command(0.001 * k, 1.0) for k in range(10)]
     assert commands[-1][0] == pytest.approx(0.009 + 0.003)       # a ramp 1 m/s, 3 ms ahead
     assert commands[-1][1] == pytest.approx(1.0)
     # measured with the actuator 2 mm above the true wire: the true spring is compressed 2 mm more
@@ -258,9 +258,9 @@ def test_the_compensator_predicts_a_ramp_and_corrects_the_penalty_force_exactly(
 
 def test_delay_compensation_brings_the_run_closer_to_the_ideal(scenarios, tmp_path):
     # en50318 at 250 km/h with a 5 ms (5-step) actuator delay. Measured here: σ −1.56 N and max +3.00 N off the
-    # ideal run without compensation, +0.27 N and +1.93 N with it (prediction and force correction), and the
-    # raw force's RMS deviation from the ideal run 20.6 N → 1.5 N. Asserted: closer in σ, in max and
-    # 5× closer in RMS, which the runs beat by margins of 1.3 N, 1.1 N and a factor 13.
+    # ideal run without compensation, +0.15 N and +1.43 N with it (prediction and force correction), and the
+    # raw force's RMS deviation from the ideal run 20.6 N → 1.3 N. Asserted: closer in σ, in max and
+    # 5× closer in RMS, which the runs beat by margins of 1.4 N, 1.6 N and a factor 3.
     scenario = scenarios['en50318_2002_like']
     settings = RunSettings.from_scenario(scenario)
     window = scenario.line.analysis_window
@@ -287,7 +287,7 @@ def test_delay_compensation_brings_the_run_closer_to_the_ideal(scenarios, tmp_pa
 def test_delay_compensation_follows_the_force_history_closer_on_a_string_catenary(scenarios, tmp_path):
     # seed_tgv's string wires put a kink in the wire under the head at every node, the predictor's weakest
     # case, and there σ and max are not improved (README). The force history still is: with a 3 ms delay its
-    # RMS deviation from the ideal run falls from 45.0 N to 21.1 N over the first 200 m (2.1×); asserted 1.5×.
+    # RMS deviation from the ideal run falls from 45.0 N to 23.5 N over the first 200 m (1.9×); asserted 1.5×.
     scenario = scenarios['seed_tgv']
     settings = _short(scenario)
     rig = RigSettings(delay=0.003)
@@ -505,9 +505,9 @@ def test_the_relay_checks_the_commands_it_sends(scenarios):
     requests = []
     transport.subscribe('/pantograph_0/safe_hold', m.SAFE_HOLD, requests.append)
     publish_uplift = transport.publisher(uplift_topic(0), m.UPLIFT)
-    for step, height in enumerate((0.140, 0.145)):         # within 150 mm; predicted 5 ms ahead: 170 mm
+    for step, (height, rate) in enumerate(((0.140, 0.0), (0.145, 5.0))):   # within the limits; predicted
         publish_uplift(m.message_class(m.UPLIFT)(header=m.header(step * 1_000_000, 'catenary'), step=step,
-                                                 position=10.0, height=height, velocity=0.0))
+                                                 position=10.0, height=height, velocity=rate))   # 5 ms on: 170 mm
         transport.spin_once()
         if step == 0:
             _, sender = rig.recvfrom(100)

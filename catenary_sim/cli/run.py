@@ -26,8 +26,9 @@ def add_run_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--stepper', choices=STEPPERS, default='central-difference',
                         help='time integration of the catenary and the pantographs (default: central-difference)')
     parser.add_argument('--contact', choices=CONTACT_MODELS, default='penalty',
-                        help='penalty (default, the scenario\'s contact stiffness) or kinematic (the paper\'s: '
-                             'the head follows the wire while in contact)')
+                        help='penalty (default, the scenario\'s contact stiffness); kinematic (the paper\'s: the '
+                             'head follows the wire) is refused on a flexible catenary, where it is unstable '
+                             'lock-stepped (README)')
     parser.add_argument('--exchange-step', type=float, default=DEFAULT_EXCHANGE_STEP, metavar='S',
                         help=f'lock-step exchange step in s (default {DEFAULT_EXCHANGE_STEP:g})')
     parser.add_argument('--modal-fmax', type=float, default=DEFAULT_MODAL_FMAX, metavar='HZ',

@@ -4,11 +4,12 @@ measured force for where the actuator actually was.
 With a pure delay D the rig's pantograph meets, at step k, the position commanded at step k − D. Two
 corrections, both on the relay's side:
 
-1. prediction: command the wire's height ``horizon`` s ahead, extrapolated linearly from its last two
-   heights (their difference is the rate of the height *at the moving contact point*, which the Uplift's
-   velocity, the wire's own vertical velocity, is not; a second-order term was tried and amplified the
-   wire's fast components: on en50318 at 3 ms its prediction error is 0.23 mm RMS against 0.11 mm for the
-   linear one and 0.24 mm for none), so the pantograph meets about today's wire;
+1. prediction: command the wire's height ``horizon`` s ahead, extrapolated linearly with its rate at the
+   moving contact point (the Uplift's velocity), so the pantograph meets about today's wire. A
+   second-order term (the rate's backward difference) was tried and amplified the wire's fast components:
+   on en50318 at 3 ms the prediction error is 0.24 mm RMS with it, 0.10 mm without, 0.26 mm with no
+   prediction. On string wires, whose height has a kink at every node, any extrapolation does worse than
+   none (seed_tgv: 1.14 mm against 0.71 mm at 3 ms);
 2. force correction: the contact is a spring of stiffness k_c between head and wire, so the force the
    catenary would have felt at the true wire height w_k is the measured one plus k_c·(x_k − w_k), x_k the
    actuator's position at step k (measured, or else the command sent ``horizon`` s before). Without it the
@@ -35,13 +36,11 @@ class DelayCompensator:
         self.horizon = horizon
         self.exchange_step = exchange_step
         self.contact_stiffness = contact_stiffness
-        self._previous_height: float | None = None
         self._commanded: deque[float] = deque(maxlen=round(horizon / exchange_step) + 1)
 
-    def command(self, height: float) -> tuple[float, float]:
-        """The position (m) and velocity (m/s) to command for a wire at ``height`` (m) now."""
-        previous, self._previous_height = self._previous_height, height
-        rate = 0.0 if previous is None else (height - previous) / self.exchange_step
+    def command(self, height: float, rate: float) -> tuple[float, float]:
+        """The position (m) and velocity (m/s) to command for a wire at ``height`` (m) changing at ``rate``
+        (m/s) under the moving contact point."""
         position = height + rate * self.horizon
         if not self._commanded:
             self._commanded.extend([height] * (self._commanded.maxlen or 1))

@@ -91,7 +91,7 @@ class RelayNode(PantographEndpoint):
 
     def _respond(self, uplift: Any) -> None:
         height, velocity = (uplift.height, uplift.velocity) if self.compensator is None else \
-            self.compensator.command(uplift.height)
+            self.compensator.command(uplift.height, uplift.velocity)
         if (breach := self._breach(height, velocity)) is not None:
             self.request_hold('limit', breach)
             self.hold_controller('limit', breach)

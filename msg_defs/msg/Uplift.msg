@@ -14,5 +14,6 @@ float64 position
 # includes the presag and the dynamic uplift
 float64 height
 
-# m/s, vertical velocity of the contact wire at the contact point (up positive)
+# m/s, rate of change of that height as the contact point moves on at the train speed V (up positive):
+# the wire's vertical velocity there plus V times its slope, d/dt w(x + V t, t)
 float64 velocity
