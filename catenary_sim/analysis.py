@@ -103,14 +103,17 @@ def window_of(recording: Recording, window: tuple[float, float] | None) -> tuple
 def pantograph_report(recording: Recording, window: tuple[float, float]) -> list[dict[str, Any]]:
     """Per pantograph: the run summary's statistics (filtered, raw ones under 'raw'), and per span under
     'spans' when the bag carries its scenario."""
-    result = pantograph_statistics(recording.collector, recording.exchange_step, window)
-    if recording.scenario is not None:
-        length = recording.scenario.line.span_length
-        first, last = int(round(window[0] / length)), int(round(window[1] / length))
-        for entry in result:
-            series = recording.series(entry['index'])
-            entry['spans'] = [{'span': k + 1, **contact_statistics(series, (k * length, (k + 1) * length)).as_dict()}
-                              for k in range(first, last)]
+    try:
+        result = pantograph_statistics(recording.collector, recording.exchange_step, window)
+        if recording.scenario is not None:
+            length = recording.scenario.line.span_length
+            first, last = int(round(window[0] / length)), int(round(window[1] / length))
+            for entry in result:
+                series = recording.series(entry['index'])
+                entry['spans'] = [{'span': k + 1, **contact_statistics(series, (k * length, (k + 1) * length))
+                                   .as_dict()} for k in range(first, last)]
+    except ValueError as problem:          # a run stopped before (or early in) the window
+        raise AnalysisError(f'{recording.path}: {problem}') from None
     return result
 
 

@@ -167,7 +167,7 @@ class SafetyLimits:
     """m: largest |height| of the contact wire at a contact point (from its height at the supports: the
     position a rig's actuator is commanded to)."""
     max_uplift_rate: float
-    """m/s: largest |vertical velocity| of the contact wire at a contact point."""
+    """m/s: largest |rate| of that height as the contact point moves on (the commanded actuator velocity)."""
 
 
 @dataclass(frozen=True)

@@ -92,25 +92,30 @@ class ContactPoints:
 
     def weights(self, position: float) -> tuple[IntArray, Array, float]:
         """Reduced DOFs, weights, and the design height (m) of the contact wire at ``position`` (m)."""
-        point = self.point(position)
-        return point.dofs, point.shape, point.design_height
+        xi, length, full, reduced, keep = self._locate(position)
+        shape = self.model.element.shape(xi, length)[0]
+        return reduced[keep], shape[keep], float(shape @ self._design[full])
 
     def point(self, position: float) -> WirePoint:
         """The interpolation of the contact wire at ``position`` (m), with its derivative along the line."""
+        xi, length, full, reduced, keep = self._locate(position)
+        shape = self.model.element.shape(xi, length)[0]
+        slope = self.model.element.slope(xi, length)[0]
+        return WirePoint(reduced[keep], shape[keep], slope[keep], float(shape @ self._design[full]),
+                         float(slope @ self._design[full]))
+
+    def _locate(self, position: float) -> tuple[Array, Array, IntArray, IntArray, Array]:
+        """For the element holding ``position`` (m): the local coordinate and length (m) as 1-arrays, its
+        full DOFs, their reduced ones and which of those are free."""
         x = self._x
         if not x[0] <= position <= x[-1]:
             raise ValueError(f'contact point: got x = {position:g} m; it must lie on the line, '
                              f'{x[0]:g} m ≤ x ≤ {x[-1]:g} m')
         element = min(bisect.bisect_right(self._nodes, position) - 1, len(x) - 2)
         length = x[element + 1] - x[element]
-        xi, lengths = np.array([(position - x[element]) / length]), np.array([length])
-        shape = self.model.element.shape(xi, lengths)[0]
-        slope = self.model.element.slope(xi, lengths)[0]
         full = self._local + self._k * element
         reduced = self.reduced_of_full[full]
-        keep = reduced >= 0
-        return WirePoint(reduced[keep], shape[keep], slope[keep], float(shape @ self._design[full]),
-                         float(slope @ self._design[full]))
+        return np.array([(position - x[element]) / length]), np.array([length]), full, reduced, reduced >= 0
 
 
 class CatenaryDynamics:

@@ -23,7 +23,7 @@ from catenary_sim import __version__
 from catenary_sim.config import Scenario
 from catenary_sim.model import build_model
 from catenary_sim.nodes.catenary import CatenaryNode, SafeHoldError
-from catenary_sim.nodes.pantograph import PantographEndpoint, PantographNode
+from catenary_sim.nodes.pantograph import PantographNode
 from catenary_sim.nodes.relay import RelayNode, RelaySettings, make_relay
 from catenary_sim.recording import SCENARIO_KEY, SETTINGS_KEY, BagRecorder, SeriesCollector
 from catenary_sim.nodes.rig import attach_emulated_rig
@@ -155,15 +155,15 @@ def run_in_process(scenario: Scenario, settings: RunSettings, directory: Path,
             attach_emulated_rig(index, pantograph, rig, relay, transport, settings.exchange_step)
 
     def drive(node: CatenaryNode, transport: Transport, progress: Progress | None) -> None:
-        if relay is None:
-            endpoints: list[PantographEndpoint] = [PantographNode(i, pantograph, transport) for i, pantograph
-                                                   in enumerate(make_pantographs(scenario, settings))]
-        else:
-            endpoints = [make_relay(i, relay, transport, settings.exchange_step, scenario,
-                                    settings.safety_limits)
-                         for i in range(settings.pantographs)]
-        relays = [e for e in endpoints if isinstance(e, RelayNode)]
+        relays: list[RelayNode] = []          # those made so far, held and closed whatever happens
         try:
+            if relay is None:
+                for i, pantograph in enumerate(make_pantographs(scenario, settings)):
+                    PantographNode(i, pantograph, transport)
+            else:
+                for i in range(settings.pantographs):
+                    relays.append(make_relay(i, relay, transport, settings.exchange_step, scenario,
+                                             settings.safety_limits))
             node.start()
             while not node.finished:
                 if transport.spin_once(max_messages=400) == 0:

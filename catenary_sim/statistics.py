@@ -33,7 +33,7 @@ class ForceSeries:
     wire_height: Array
     """m, contact-wire height under the contact point (above its support level)"""
     wire_velocity: Array
-    """m/s, its vertical velocity"""
+    """m/s, the rate of that height as the contact point moves on (vertical velocity + speed × slope)"""
     head_height: Array
     """m, pantograph head height (same frame)"""
     support_positions: Array
@@ -67,6 +67,9 @@ def low_pass(force: Array, sample_rate: float, cutoff: float = LOW_PASS_HZ) -> A
     if cutoff >= sample_rate / 2:
         raise ValueError(f'cutoff: got {cutoff} Hz; it must lie below the Nyquist frequency {sample_rate / 2} Hz')
     sections = signal.butter(FILTER_ORDER, cutoff, fs=sample_rate, output='sos')
+    padding = 3 * (2 * len(sections) + 1)        # sosfiltfilt's default edge padding
+    if len(force) <= padding:
+        raise ValueError(f'series: {len(force)} samples; the {cutoff:g} Hz low-pass needs more than {padding}')
     return signal.sosfiltfilt(sections, force)
 
 

@@ -61,7 +61,7 @@ train:
 safety:
   # assumed: rig-protection limits, not from a standard or the source. A breach stops the run with a safe
   # hold (the catenary checks every exchange step, raw values, no filter). The shipped runs stay below about
-  # 440 N, 78 mm and 2.6 m/s.
+  # 440 N, 78 mm and 2.6 m/s (3.8 m/s at a trailing pantograph of the Fig. 8 Euler run).
   max_contact_force: 600 N
   max_uplift: 150 mm             # |contact-wire height| at a contact point, from its height at the supports
-  max_uplift_rate: 5 m/s         # |contact-wire vertical velocity| at a contact point
+  max_uplift_rate: 5 m/s         # |rate of that height| as the contact point moves on

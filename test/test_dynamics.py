@@ -114,3 +114,27 @@ def test_the_wire_rate_is_the_derivative_along_the_moving_contact_point(models):
         rate = dynamics.wire_state(np.array([x])).velocity[0]
         assert rate == pytest.approx(speed * (heights[1] - heights[0]) / (2 * delta), rel=1e-5, abs=1e-9)
         assert abs(rate) > 1e-4      # not a trivial zero: the sag between droppers slopes
+
+
+def test_the_wire_rate_follows_the_heights_of_a_loaded_moving_point(models):
+    # under a varying force moving at 80 m/s, step 10 µs: the rate handed to a pantograph equals the central
+    # difference in time of the heights it is handed (the beam wire is C¹, so crossing elements does not
+    # matter). Measured 4e-5 of the rate's RMS; asserted 1e-3 (O(Δt²) of a scheme whose velocity is itself
+    # second order). The wire's own vertical velocity alone misses by the order of the rate itself.
+    from catenary_sim.dynamics import CatenaryDynamics
+    speed, dt, start = 80.0, 1e-5, 150.0
+    dynamics = CatenaryDynamics(models['pantocat'], 'central-difference', dt, speed)
+    dynamics.start(np.array([start]), np.array([150.0]))
+    heights, rates, material = [], [], []
+    for k in range(1500):
+        here = np.array([start + speed * k * dt])
+        state = dynamics.wire_state(here)
+        heights.append(state.height[0])
+        rates.append(state.velocity[0])
+        dofs, weights, _ = dynamics.points.weights(float(here[0]))
+        material.append(weights @ dynamics.stepper.velocity(dofs))
+        dynamics.advance(here, np.array([150.0 + 50.0 * np.sin(2 * np.pi * 10.0 * k * dt)]))
+    central = (np.array(heights[2:]) - np.array(heights[:-2])) / (2 * dt)
+    rms = float(np.sqrt(np.mean(np.square(rates))))
+    assert np.sqrt(np.mean((np.array(rates[1:-1]) - central)[100:] ** 2)) < 1e-3 * rms
+    assert np.sqrt(np.mean((np.array(material[1:-1]) - central)[100:] ** 2)) > 0.1 * rms

@@ -542,3 +542,18 @@ def test_an_offline_study_can_go_beyond_the_limits(scenarios, tmp_path):
     result = run_in_process(scenario, _short(scenario, safety_limits=False), tmp_path / 'offline')
     assert result.summary['complete'] and result.summary['safety_limits'] is None
     assert _bag_series(result.directory).force.max() > 100.0
+
+
+def test_a_bag_stopped_in_its_first_steps_is_analysed_without_a_traceback(scenarios, tmp_path, capsys):
+    # a limit just above the static uplift (53.9 N) stops seed_tgv within a few steps, long before its window
+    from catenary_sim.cli import main
+    scenario = scenarios['seed_tgv']
+    scenario = dataclasses.replace(scenario, safety=dataclasses.replace(scenario.safety, max_contact_force=54.0))
+    with pytest.raises(SafeHoldError):
+        run_in_process(scenario, _short(scenario), tmp_path / 'early')
+    with pytest.raises(SystemExit, match=r'window: 126-189 m holds 0 samples of this run'):
+        main(['analyze', str(tmp_path / 'early')])
+    capsys.readouterr()
+    assert main(['replay', str(tmp_path / 'early')]) == 0
+    out = capsys.readouterr().out
+    assert out.count('no statistics (series:') == 2 and '(identical)' in out   # replays its steps exactly

@@ -8,6 +8,8 @@ import html
 import json
 from pathlib import Path
 
+import numpy as np
+
 from catenary_sim.analysis import AnalysisError, load_recording, pantograph_report, series_table, window_of
 from catenary_sim.cli.run import STATISTICS
 
@@ -142,7 +144,15 @@ def run_replay(args: argparse.Namespace) -> int:
     inside = (recording.series(args.pantograph).position >= window[0]) & \
         (recording.series(args.pantograph).position <= window[1])
     for label, force in (('recorded', recorded), ('replayed', replayed)):
-        filtered = low_pass(force, rate)[inside]
+        try:
+            filtered = low_pass(force, rate)[inside]
+        except ValueError as problem:
+            filtered, reason = np.empty(0), str(problem)
+        else:
+            reason = f'no step inside the window {window[0]:g}-{window[1]:g} m'
+        if filtered.size == 0:
+            print(f'{label:>9}: no statistics ({reason})')
+            continue
         print(f'{label:>9}: Fm {filtered.mean():8.3f} N, sigma {filtered.std():8.3f} N, max {filtered.max():8.3f} N')
     difference = abs(replayed - recorded)
     print(f'largest difference {difference.max():.6g} N over {len(recorded)} steps'

@@ -227,7 +227,7 @@ def node_arguments(args: argparse.Namespace) -> list[str]:
     """The flags every node of a launch gets."""
     flags = ['--real-time'] if args.real_time else []
     flags += ['--no-safety-limits'] if args.no_safety_limits else []
-    flags += ['--scenario', args.config, '--stepper', args.stepper, '--contact', args.contact,
+    flags += ['--scenario', args.config, '--stepper', args.stepper,
              '--exchange-step', repr(args.exchange_step), '--modal-fmax', repr(args.modal_fmax),
              '--domain', str(args.domain), '--timeout', repr(args.timeout)]
     for name in ('speed', 'pantographs', 'spacing', 'time_step', 'dds_config'):

@@ -11,7 +11,6 @@ from typing import Any
 
 from catenary_sim.config import DEFAULT_SCENARIO, load_scenario
 from catenary_sim.dynamics import DEFAULT_MODAL_FMAX
-from catenary_sim.pantograph import CONTACT_MODELS
 from catenary_sim.nodes.catenary import SafeHoldError
 from catenary_sim.nodes.relay import RelaySettings
 from catenary_sim.rig import RigSettings
@@ -25,10 +24,6 @@ def add_run_options(parser: argparse.ArgumentParser) -> None:
     """Options shared by the commands that run a scenario (run, validate)."""
     parser.add_argument('--stepper', choices=STEPPERS, default='central-difference',
                         help='time integration of the catenary and the pantographs (default: central-difference)')
-    parser.add_argument('--contact', choices=CONTACT_MODELS, default='penalty',
-                        help='penalty (default, the scenario\'s contact stiffness); kinematic (the paper\'s: the '
-                             'head follows the wire) is refused on a flexible catenary, where it is unstable '
-                             'lock-stepped (README)')
     parser.add_argument('--exchange-step', type=float, default=DEFAULT_EXCHANGE_STEP, metavar='S',
                         help=f'lock-step exchange step in s (default {DEFAULT_EXCHANGE_STEP:g})')
     parser.add_argument('--modal-fmax', type=float, default=DEFAULT_MODAL_FMAX, metavar='HZ',
@@ -71,7 +66,7 @@ def settings_from_args(scenario: Any, args: argparse.Namespace, speed_kmh: float
     kmh = speed_kmh if speed_kmh is not None else getattr(args, 'speed', None)
     return RunSettings.from_scenario(
         scenario, speed=None if kmh is None else kmh * KMH, pantographs=getattr(args, 'pantographs', None),
-        spacing=getattr(args, 'spacing', None), stepper=args.stepper, contact=args.contact,
+        spacing=getattr(args, 'spacing', None), stepper=args.stepper,
         exchange_step=args.exchange_step, catenary_time_step=args.time_step, modal_fmax=args.modal_fmax,
         safety_limits=not args.no_safety_limits)
 

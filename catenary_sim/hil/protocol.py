@@ -17,7 +17,8 @@ offset     type     field
 then the kind's payload, then a CRC-32 (zlib, IEEE 802.3) of every byte before it as uint32.
 
 - command (56 bytes): float64 position (m, the contact wire's height at the contact point: where the
-  actuator is to be at t_k), float64 velocity (m/s, the wire's vertical velocity there, up positive).
+  actuator is to be at t_k), float64 velocity (m/s, the rate of that height as the contact point moves
+  on, up positive: the actuator's velocity feed-forward).
 - measurement (88 bytes): float64 force (N, the load cell's contact force on the wire, up positive),
   float64 actuator position (m), float64 head height (m), float64 head velocity (m/s) (NaN when the rig
   does not measure it), uint64 echo (the send time of the command it answers, ns, for round-trip times),
