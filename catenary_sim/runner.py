@@ -24,7 +24,7 @@ from catenary_sim.config import Scenario
 from catenary_sim.model import build_model
 from catenary_sim.nodes.catenary import CatenaryNode, SafeHoldError
 from catenary_sim.nodes.pantograph import PantographNode
-from catenary_sim.nodes.relay import RelayNode, RelaySettings, make_relay
+from catenary_sim.nodes.relay import SERVICE_WAIT, RelayNode, RelaySettings, make_relay
 from catenary_sim.recording import SCENARIO_KEY, SETTINGS_KEY, BagRecorder, SeriesCollector
 from catenary_sim.nodes.rig import attach_emulated_rig
 from catenary_sim.rig import RigSettings
@@ -129,10 +129,6 @@ def _release_signals(held: bool) -> None:
     """Deliver what arrived meanwhile (an interrupt then ends the program, with the bag already closed)."""
     if held:
         signal.pthread_sigmask(signal.SIG_UNBLOCK, _CLOSING_SIGNALS)
-
-
-SERVICE_WAIT = 0.002
-"""s a loop waits on a relay's link per turn while the relay awaits its controller."""
 
 
 def run_in_process(scenario: Scenario, settings: RunSettings, directory: Path,

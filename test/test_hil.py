@@ -557,3 +557,24 @@ def test_a_bag_stopped_in_its_first_steps_is_analysed_without_a_traceback(scenar
     assert main(['replay', str(tmp_path / 'early')]) == 0
     out = capsys.readouterr().out
     assert out.count('no statistics (series:') == 2 and '(identical)' in out   # replays its steps exactly
+
+
+@pytest.mark.parametrize('interface', ['udp', 'topics'])
+def test_a_recorded_wire_replays_through_an_ideal_rig_exactly(scenarios, tmp_path, capsys, interface):
+    # catenary-sim replay --relay: the controller developer's regression check against a recorded run
+    from catenary_sim.cli import main
+    scenario = scenarios['seed_tgv']
+    settings = _short(scenario)
+    run_in_process(scenario, settings, tmp_path / 'recorded')
+    arguments = ['replay', str(tmp_path / 'recorded'), '--relay', interface]
+    if interface == 'udp':
+        server, thread = _serve_udp_rig(scenario, settings, RigSettings())
+        arguments += ['--rig', f'{server.address[0]}:{server.address[1]}']
+    else:
+        arguments.append('--emulate-rig')
+    assert main(arguments) == 0
+    assert 'largest difference 0 N' in capsys.readouterr().out
+    if interface == 'udp':
+        thread.join(5)
+        assert server.responder.held == 'replay complete' and server.responder.expected_step > 1000
+        server.close()

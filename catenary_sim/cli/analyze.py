@@ -7,6 +7,7 @@ import csv
 import html
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -119,13 +120,43 @@ def add_replay_parser(subparsers: argparse._SubParsersAction) -> None:
         description='Feed a recorded run\'s wire (height and velocity under a pantograph, step by step) to a '
                     'pantograph model open loop and compare the forces it gives with the recorded ones: a '
                     'regression check for models. By default the recording\'s own model, which must reproduce '
-                    'its forces exactly; --config takes the pantograph of another scenario.')
+                    'its forces exactly; --config takes the pantograph of another scenario; --relay replays '
+                    'through a controller (a rig over UDP, or an emulated rig over topics), step by step.')
     parser.add_argument('bag', type=Path, metavar='BAG')
     parser.add_argument('--pantograph', type=int, default=0, metavar='I', help='which pantograph (default 0)')
     parser.add_argument('--config', metavar='CONFIG', help="scenario whose pantograph to replay (default: the bag's)")
     parser.add_argument('--stepper', help="the pantograph's time integration (default: the recording's)")
     parser.add_argument('--plot', type=Path, metavar='OUT.png', help='overlay of recorded and replayed forces')
+    from catenary_sim.cli.hil import add_relay_and_rig_options
+    add_relay_and_rig_options(parser, 'with --relay topics: an emulated rig in this process')
     parser.set_defaults(run=run_replay)
+
+
+def _relayed_pantograph(args: argparse.Namespace, recording: Any, scenario: Any) -> Any:
+    """With --relay: the controller to replay through (over UDP, or over topics to an emulated rig here)."""
+    from catenary_sim.cli.hil import relay_from_args, rig_from_args
+    from catenary_sim.nodes.relay import RelayedPantograph
+    from catenary_sim.nodes.rig import attach_emulated_rig
+    from catenary_sim.simulation import make_pantographs
+    from catenary_sim.transport.inprocess import InProcessTransport
+
+    relay = relay_from_args(args)
+    if relay is None:
+        return None
+    scenario = scenario or recording.scenario
+    if scenario is None or recording.settings is None:
+        raise AnalysisError(f'{recording.path}: the bag carries no scenario and run settings to relay with')
+    transport = InProcessTransport()
+    if args.emulate_rig:
+        if relay.interface != 'topics':
+            raise AnalysisError('--emulate-rig: an emulated rig in this process is reached over topics (--relay '
+                                'topics); for udp start catenary-sim rig-emulator')
+        settings = recording.settings
+        attach_emulated_rig(args.pantograph, make_pantographs(scenario, settings)[0],
+                            rig_from_args(args, settings.exchange_step), relay, transport, settings.exchange_step)
+    elif relay.interface == 'topics':
+        raise AnalysisError('--relay topics: in this process only an emulated rig can answer (--emulate-rig)')
+    return RelayedPantograph(args.pantograph, relay, recording.exchange_step, scenario, transport)
 
 
 def run_replay(args: argparse.Namespace) -> int:
@@ -135,8 +166,15 @@ def run_replay(args: argparse.Namespace) -> int:
 
     try:
         recording = load_recording(args.bag)
-        replayed, recorded = replay(recording, args.pantograph,
-                                    load_scenario(args.config) if args.config else None, args.stepper)
+        scenario = load_scenario(args.config) if args.config else None
+        relayed = _relayed_pantograph(args, recording, scenario)
+        complete = False
+        try:
+            replayed, recorded = replay(recording, args.pantograph, scenario, args.stepper, relayed)
+            complete = True
+        finally:
+            if relayed is not None:
+                relayed.close(complete)
     except AnalysisError as problem:
         raise SystemExit(f'catenary-sim replay: {problem}') from None
     rate = 1.0 / recording.exchange_step

@@ -91,6 +91,13 @@ RIG_FLAGS = ('delay', 'bandwidth', 'order', 'damping_ratio', 'stroke', 'max_velo
              'noise', 'seed')
 
 
+def add_relay_and_rig_options(parser: argparse.ArgumentParser, emulate_help: str) -> None:
+    """The relay's options, --emulate-rig (``emulate_help``: where the rigs run) and the rig's options."""
+    add_relay_options(parser)
+    parser.add_argument('--emulate-rig', action='store_true', help=emulate_help)
+    add_rig_options(parser)
+
+
 def add_rig_options(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group('emulated rig (SI units)')
     group.add_argument('--delay', type=float, default=0.0, metavar='S',

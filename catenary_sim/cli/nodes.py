@@ -22,8 +22,8 @@ from catenary_sim.cli.errors import USER_ERRORS
 from catenary_sim.cli.run import ProgressLine, add_run_options, default_directory, format_summary, \
     interrupt_on_sigterm, settings_from_args
 from catenary_sim.config import DEFAULT_SCENARIO, load_scenario
-from catenary_sim.cli.hil import add_relay_options, add_rig_options, relay_arguments, relay_from_args, \
-    rig_arguments
+from catenary_sim.cli.hil import add_relay_and_rig_options, add_relay_options, relay_arguments, \
+    relay_from_args, rig_arguments
 from catenary_sim.nodes.catenary import SafeHoldError
 from catenary_sim.nodes.relay import RelayNode
 from catenary_sim.nodes.remote import serve_catenary, serve_pantograph
@@ -209,10 +209,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument('--dds-config', type=Path, metavar='XML', help='Cyclone DDS configuration file')
     parser.add_argument('--timeout', type=float, default=DEFAULT_TIMEOUT, metavar='S')
     parser.add_argument('--out', type=Path, metavar='DIR')
-    add_relay_options(parser)
-    parser.add_argument('--emulate-rig', action='store_true',
-                        help='with --relay: start an emulated rig (catenary-sim rig-emulator) per pantograph')
-    add_rig_options(parser)
+    add_relay_and_rig_options(parser, 'with --relay: start an emulated rig (catenary-sim rig-emulator) per '
+                                      'pantograph')
     parser.set_defaults(run=launch)
 
 

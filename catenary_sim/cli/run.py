@@ -53,11 +53,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     add_run_options(parser)
     parser.add_argument('--out', type=Path, metavar='DIR',
                         help='bag directory to create (default: out/<scenario>-<speed>kmh-<stepper>[-N])')
-    from catenary_sim.cli.hil import add_relay_options, add_rig_options
-    add_relay_options(parser)
-    parser.add_argument('--emulate-rig', action='store_true',
-                        help='with --relay topics: an emulated rig per pantograph in this process')
-    add_rig_options(parser)
+    from catenary_sim.cli.hil import add_relay_and_rig_options
+    add_relay_and_rig_options(parser, 'with --relay topics: an emulated rig per pantograph in this process')
     parser.set_defaults(run=run)
 
 

@@ -27,6 +27,7 @@ from catenary_sim.hil.compensation import DelayCompensator
 from catenary_sim.dynamics import exchange_step_ns
 from catenary_sim.hil.links import DEFAULT_RIG_PORT, LOOPBACK, MeasurementCallback, TopicControllerLink, \
     UdpControllerLink
+from catenary_sim.nodes.catenary import SafeHoldError, contact_force_topic, uplift_topic
 from catenary_sim.nodes.pantograph import PantographEndpoint
 from catenary_sim.pantograph import ContactState
 from catenary_sim.simulation import RunError
@@ -35,6 +36,8 @@ from catenary_sim.transport import Transport
 
 RESEND = 0.1
 """s after which an unanswered command is sent again (the controller answers a repeated step again)."""
+SERVICE_WAIT = 0.002
+"""s a loop waits on a relay's link per turn while the relay awaits its controller."""
 INTERFACES = ('udp', 'topics')
 DEFAULT_TOPICS = {'command': '/pantograph_{index}/rig/command', 'measurement': '/pantograph_{index}/rig/wrench',
                   'hold': '/pantograph_{index}/rig/hold'}
@@ -238,3 +241,46 @@ def make_relay(index: int, settings: RelaySettings, transport: Transport, exchan
         settings.compensation, exchange_step, stiffness if settings.force_correction else None)
     return RelayNode(index, link, transport, settings.timeout, compensator,
                      scenario.safety if safety_limits else None)
+
+
+class RelayedPantograph:
+    """A relay to a controller seen as a pantograph model (``contact_force``, ``advance``): each call of
+    ``contact_force`` is one lock-step exchange with the controller, through a RelayNode on an in-process
+    transport, so a recorded wire can be replayed through a rig (catenary_sim.analysis.replay). ``close``
+    holds the controller."""
+
+    def __init__(self, index: int, settings: RelaySettings, exchange_step: float, scenario: Scenario,
+                 transport: Transport):
+        """``transport``: in-process, with an emulated rig on it for the topics interface."""
+        self.transport = transport
+        self.node = make_relay(index, settings, transport, exchange_step, scenario)
+        self.exchange_ns = exchange_step_ns(exchange_step)
+        self._answers: list[Any] = []
+        transport.subscribe(contact_force_topic(index), m.CONTACT_FORCE, self._answers.append)
+        self._publish = transport.publisher(uplift_topic(index), m.UPLIFT)
+        self._step = 0
+
+    def contact_force(self, wire_height: float, wire_velocity: float) -> ContactState:
+        """The controller's force (N) for the next step, the wire at ``wire_height`` (m) and changing at
+        ``wire_velocity`` (m/s); SafeHoldError if the relay had to hold."""
+        self._publish(m.message_class(m.UPLIFT)(header=m.header(self._step * self.exchange_ns, 'replay'),
+                                                step=self._step, position=math.nan, height=wire_height,
+                                                velocity=wire_velocity))
+        self.transport.spin_once()
+        while self.node.awaiting and self.node.held is None:
+            self.node.service(SERVICE_WAIT)
+            self.transport.spin_once()
+        if self.node.held is not None:
+            raise SafeHoldError(self.node.held)
+        answer = self._answers.pop()
+        self._step += 1
+        return ContactState(answer.force, answer.in_contact, answer.head_height, answer.head_velocity)
+
+    def advance(self, force: float) -> None:
+        """Nothing: the controller moves on by itself."""
+
+    def close(self, complete: bool) -> None:
+        """Hold the controller (the run complete or not) and close the link."""
+        self.node.hold_controller('run complete' if complete else 'interrupted',
+                                  'replay complete' if complete else 'replay stopped')
+        self.node.link.close()

@@ -15,8 +15,8 @@ from pathlib import Path
 from catenary_sim.config import Scenario
 from catenary_sim.nodes.catenary import CatenaryNode, SafeHoldError, contact_force_topic, uplift_topic
 from catenary_sim.nodes.pantograph import PantographEndpoint, PantographNode
-from catenary_sim.nodes.relay import RelayNode, RelaySettings, make_relay
-from catenary_sim.runner import SERVICE_WAIT, Progress, RunResult, record_run
+from catenary_sim.nodes.relay import SERVICE_WAIT, RelayNode, RelaySettings, make_relay
+from catenary_sim.runner import Progress, RunResult, record_run
 from catenary_sim.simulation import RunSettings, exchange_steps, make_pantographs, run_span
 from catenary_sim.transport import NetworkTransport
 
