@@ -578,3 +578,17 @@ def test_a_recorded_wire_replays_through_an_ideal_rig_exactly(scenarios, tmp_pat
         thread.join(5)
         assert server.responder.held == 'replay complete' and server.responder.expected_step > 1000
         server.close()
+
+
+def test_a_paced_relay_run_reports_its_deadlines_and_round_trips(scenarios, tmp_path):
+    # real time with the rig in the loop: the statistics are there (their values are the benchmark's)
+    scenario = scenarios['seed_tgv']
+    settings = RunSettings.from_scenario(scenario, end=120.0)        # about 0.8 s of simulated time
+    result = run_in_process(scenario, settings, tmp_path / 'paced', real_time=True, relay=RelaySettings('topics'),
+                            rig=RigSettings(delay=0.002))
+    timing, relay = result.summary['loop_timing'], result.summary['relays'][0]
+    assert timing['paced'] and isinstance(timing['deadline_misses'], int)
+    assert timing['steps'] == result.summary['exchange_steps'] - 1            # step 0 is the warm-up
+    assert result.summary['wall_s'] >= result.summary['simulated_s']          # paced, not faster
+    assert relay['answered'] == result.summary['exchange_steps']
+    assert 0 < relay['round_trip_p50_ms'] <= relay['round_trip_p99_ms'] <= relay['round_trip_max_ms']
