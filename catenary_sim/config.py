@@ -169,6 +169,15 @@ class SafetyLimits:
     max_uplift_rate: float
     """m/s: largest |rate| of that height as the contact point moves on (the commanded actuator velocity)."""
 
+    def breach(self, height: float, rate: float, names: tuple[str, str], where: str = '') -> str | None:
+        """The limit a height (m) and its rate (m/s) breach, in a sentence naming them as ``names`` (and
+        ``where``), or None."""
+        if not abs(height) <= self.max_uplift:
+            return f'{names[0]} {height * 1e3:.1f} mm{where} beyond the limit {self.max_uplift * 1e3:g} mm'
+        if not abs(rate) <= self.max_uplift_rate:
+            return f'{names[1]} {rate:.3f} m/s{where} beyond the limit {self.max_uplift_rate:g} m/s'
+        return None
+
 
 @dataclass(frozen=True)
 class Scenario:

@@ -105,11 +105,9 @@ class Actuator:
         self.velocity = velocity
         self.flags = 0
         self._queue: deque[tuple[float, float]] = deque(maxlen=round(settings.delay / exchange_step) + 1)
-        if settings.bandwidth is None:
-            self.substeps = 1
-        else:
-            self.substeps = max(1, math.ceil(exchange_step * 2 * math.pi * settings.bandwidth / SUBSTEP_ANGLE))
-        self._omega = 2 * math.pi * settings.bandwidth if settings.bandwidth else math.inf
+        self._omega = 0.0 if settings.bandwidth is None else 2 * math.pi * settings.bandwidth
+        """rad/s; unused without a bandwidth (ideal tracking)"""
+        self.substeps = max(1, math.ceil(exchange_step * self._omega / SUBSTEP_ANGLE))
 
     def command(self, position: float, velocity: float, contact_force: float) -> None:
         """Take the command of a new step and move over the step before it (``contact_force``, N, the force

@@ -171,17 +171,10 @@ def run_in_process(scenario: Scenario, settings: RunSettings, directory: Path,
                 if progress:
                     progress(node.step, node.side.steps)
         finally:                                      # every controller holds, told why
-            error = sys.exc_info()[1]
             for r in relays:
                 if node.safe_hold is not None:
                     r.hold_controller(node.safe_hold_cause or 'other', node.safe_hold)
-                elif node.finished:
-                    r.hold_controller('run complete', 'run complete')
-                elif isinstance(error, KeyboardInterrupt):
-                    r.hold_controller('interrupted', 'interrupted (Ctrl-C or SIGTERM)')
-                else:
-                    r.hold_controller('other', f'{type(error).__name__}: {error}')
-                r.link.close()
+                r.close(node.finished, sys.exc_info()[1])
             if relays:
                 extra['relays'] = [r.summary() for r in relays]
 

@@ -141,11 +141,13 @@ def test_the_actuator_delays_by_whole_steps_and_follows_its_bandwidth():
     response = _actuator_response(RigSettings(bandwidth=10.0), 200)
     tau_steps = 1 / (2 * math.pi * 10.0) / DT
     reached = np.interp(tau_steps, np.arange(1, 201), response) / 0.01
-    assert reached == pytest.approx(1 - math.exp(-1), abs=0.01)   # explicit sub-steps (40 per period): < 1 %
+    # exact per sub-step; linear interpolation between the 1 ms samples leaves 6e-5 (measured)
+    assert reached == pytest.approx(1 - math.exp(-1), abs=1e-3)
     # second order, f = 20 Hz, ζ = 0.2: overshoot exp(−πζ/√(1−ζ²)) = 52.7 %
     second = _actuator_response(RigSettings(bandwidth=20.0, order=2, damping_ratio=0.2), 300)
     overshoot = second.max() / 0.01 - 1
-    assert overshoot == pytest.approx(math.exp(-math.pi * 0.2 / math.sqrt(1 - 0.04)), abs=0.02)  # sampled at 1 ms
+    # the peak sampled every 1 ms and semi-implicit Euler sub-steps (0.025 rad): 1.3e-3 measured
+    assert overshoot == pytest.approx(math.exp(-math.pi * 0.2 / math.sqrt(1 - 0.04)), abs=5e-3)
 
 
 def test_the_actuator_saturates_and_says_so():

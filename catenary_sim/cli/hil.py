@@ -11,7 +11,7 @@ import threading
 from collections.abc import Sequence
 from typing import Any
 
-from catenary_sim.hil.links import DEFAULT_RIG_PORT, LOOPBACK, parse_address
+from catenary_sim.hil.links import DEFAULT_RIG_PORT, LOOPBACK, controller_topics, parse_address
 from catenary_sim.nodes.relay import DEFAULT_TOPICS, INTERFACES, RelaySettings, relay_problems
 from catenary_sim.rig import RigSettings, check_rig_settings
 from catenary_sim.simulation import RunError
@@ -208,8 +208,7 @@ def _serve_rig(args: argparse.Namespace, stop: threading.Event | None, transport
             server.close()
         rejected = server.counts
     else:
-        topics = {kind: getattr(args, f'{kind}_topic').format(index=args.index)
-                  for kind in ('command', 'measurement', 'hold')}
+        topics = controller_topics(args.command_topic, args.measurement_topic, args.hold_topic, args.index)
         server_topics = TopicRigServer(responder, transport, topics, exchange_step_ns(settings.exchange_step))
         transport.announce('rig_emulator', f'/pantograph_{args.index}')
         print(f'{label}: on topics {topics["command"]} -> {topics["measurement"]}', flush=True)

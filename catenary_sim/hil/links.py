@@ -41,6 +41,17 @@ DEFAULT_RIG_PORT = 47300
 LOOPBACK = '127.0.0.1'
 
 
+def controller_topics(command: str, measurement: str, hold: str, index: int) -> dict[str, str]:
+    """The command, measurement and hold topics of pantograph ``index`` from their names ('{index}')."""
+    return {'command': command.format(index=index), 'measurement': measurement.format(index=index),
+            'hold': hold.format(index=index)}
+
+
+def step_of(stamp_ns: int, exchange_ns: int) -> int | None:
+    """The exchange step whose time is ``stamp_ns``, or None if it is not the time of a step."""
+    return None if stamp_ns % exchange_ns else stamp_ns // exchange_ns
+
+
 def parse_address(text: str, default_port: int = DEFAULT_RIG_PORT) -> tuple[str, int]:
     """'HOST:PORT', 'HOST' or ':PORT' as (host, port); ValueError naming the value otherwise."""
     host, _, port = text.rpartition(':') if ':' in text else (text, '', '')
@@ -178,13 +189,13 @@ class TopicControllerLink:
         self._hold(m.message_class(STRING)(data=reason))
 
     def _on_wrench(self, message: Any) -> None:
-        stamp = m.time_ns(message.header.stamp)
+        step = step_of(m.time_ns(message.header.stamp), self.exchange_ns)
         force = message.wrench.force.z
-        if stamp % self.exchange_ns or not math.isfinite(force):
+        if step is None or not math.isfinite(force):
             self.counts['malformed'] += 1        # not the time of a step, or no number
             return
         assert self.on_measurement is not None
-        self.on_measurement(stamp // self.exchange_ns, p.Measurement(force=force, actuator_position=math.nan))
+        self.on_measurement(step, p.Measurement(force=force, actuator_position=math.nan))
 
     def poll(self, timeout: float) -> int:
         """Let the transport deliver (measurements and anything else) for up to ``timeout`` s."""

@@ -97,12 +97,15 @@ class LoopTiming:
             self.misses += 1
 
     def summary(self) -> dict[str, float | int | bool]:
-        latency = np.array(self.latencies) if self.latencies else np.zeros(1)
         return {'paced': self.pace, 'steps': len(self.latencies),
-                'deadline_misses': self.misses if self.pace else None,
-                'latency_p50_ms': float(np.percentile(latency, 50) * 1e3),
-                'latency_p99_ms': float(np.percentile(latency, 99) * 1e3),
-                'latency_max_ms': float(latency.max() * 1e3)}
+                'deadline_misses': self.misses if self.pace else None, **percentiles_ms(self.latencies, 'latency')}
+
+
+def percentiles_ms(durations: list[float], name: str) -> dict[str, float]:
+    """``<name>_p50_ms``, ``_p99_ms`` and ``_max_ms`` of durations in s (all 0 without any)."""
+    values = np.array(durations) * 1e3 if durations else np.zeros(1)
+    return {f'{name}_p50_ms': float(np.percentile(values, 50)), f'{name}_p99_ms': float(np.percentile(values, 99)),
+            f'{name}_max_ms': float(values.max())}
 
 
 def uplift_topic(index: int) -> str:
@@ -227,12 +230,10 @@ class CatenaryNode:
         if self.limits is None:
             return None
         for i, (height, velocity) in enumerate(zip(wire.height, wire.velocity)):
-            if not abs(height) <= self.limits.max_uplift:
-                return (f'contact-wire height {height * 1e3:.1f} mm at pantograph_{i} beyond the limit '
-                        f'{self.limits.max_uplift * 1e3:g} mm{LIMITS_HINT}')
-            if not abs(velocity) <= self.limits.max_uplift_rate:
-                return (f'contact-wire velocity {velocity:.3f} m/s at pantograph_{i} beyond the limit '
-                        f'{self.limits.max_uplift_rate:g} m/s{LIMITS_HINT}')
+            breach = self.limits.breach(height, velocity, ('contact-wire height', 'contact-wire velocity'),
+                                        f' at pantograph_{i}')
+            if breach is not None:
+                return breach + LIMITS_HINT
         return None
 
     def _advance(self) -> None:

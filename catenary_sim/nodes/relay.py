@@ -18,7 +18,6 @@ import time
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-import numpy as np
 
 from catenary_sim import messages as m
 from catenary_sim.config import SafetyLimits, Scenario
@@ -26,8 +25,8 @@ from catenary_sim.hil import protocol as p
 from catenary_sim.hil.compensation import DelayCompensator
 from catenary_sim.dynamics import exchange_step_ns
 from catenary_sim.hil.links import DEFAULT_RIG_PORT, LOOPBACK, MeasurementCallback, TopicControllerLink, \
-    UdpControllerLink
-from catenary_sim.nodes.catenary import SafeHoldError, contact_force_topic, uplift_topic
+    UdpControllerLink, controller_topics
+from catenary_sim.nodes.catenary import SafeHoldError, contact_force_topic, percentiles_ms, uplift_topic
 from catenary_sim.nodes.pantograph import PantographEndpoint
 from catenary_sim.pantograph import ContactState
 from catenary_sim.simulation import RunError
@@ -76,8 +75,8 @@ class RelayNode(PantographEndpoint):
         """s from sending each command to its measurement."""
         self._pending: Any = None
         self._sent = self._resent = 0.0
-        self._command: tuple[int, int, float, float] = (0, 0, 0.0, 0.0)
-        self._commanded = math.nan
+        self._command: tuple[int, int, float, float] | None = None
+        """The last command sent: step, t_k (ns), position (m), velocity (m/s)."""
         self._hold_sent = False
         link.on_measurement = self.on_measurement
 
@@ -95,25 +94,16 @@ class RelayNode(PantographEndpoint):
     def _respond(self, uplift: Any) -> None:
         height, velocity = (uplift.height, uplift.velocity) if self.compensator is None else \
             self.compensator.command(uplift.height, uplift.velocity)
-        if (breach := self._breach(height, velocity)) is not None:
+        breach = None if self.limits is None else \
+            self.limits.breach(height, velocity, ('commanded position', 'commanded velocity'))
+        if breach is not None:
             self.request_hold('limit', breach)
             self.hold_controller('limit', breach)
             return
-        self._pending, self._commanded = uplift, height
+        self._pending = uplift
         self._sent = self._resent = time.perf_counter()
         self._command = (uplift.step, m.time_ns(uplift.header.stamp), height, velocity)
         self.link.send_command(*self._command)
-
-    def _breach(self, position: float, velocity: float) -> str | None:
-        """The limit a command would breach, or None."""
-        if self.limits is None:
-            return None
-        if not abs(position) <= self.limits.max_uplift:
-            return (f'commanded position {position * 1e3:.1f} mm beyond the limit {self.limits.max_uplift * 1e3:g} '
-                    'mm')
-        if not abs(velocity) <= self.limits.max_uplift_rate:
-            return f'commanded velocity {velocity:.3f} m/s beyond the limit {self.limits.max_uplift_rate:g} m/s'
-        return None
 
     def on_measurement(self, step: int, measurement: p.Measurement) -> None:
         """The controller's answer: step k's contact force if it answers step k, once."""
@@ -161,15 +151,28 @@ class RelayNode(PantographEndpoint):
             return
         self._hold_sent = True
         code = p.HOLD_REASONS.get(kind, p.HOLD_REASONS['other'])
-        self.link.send_hold(self.expected_step, self._stamp_ns, self._commanded, code, reason)
+        position = math.nan if self._command is None else self._command[2]    # NaN: hold where it is
+        self.link.send_hold(self.expected_step, self._stamp_ns, position, code, reason)
 
     def summary(self) -> dict[str, Any]:
         """Counts and the round-trip latency percentiles (ms)."""
-        latency = np.array(self.latencies) if self.latencies else np.zeros(1)
         return {'answered': self.expected_step, 'dropped': dict(self.counts), 'link_rejected': dict(self.link.counts),
-                'round_trip_p50_ms': float(np.percentile(latency, 50) * 1e3),
-                'round_trip_p99_ms': float(np.percentile(latency, 99) * 1e3),
-                'round_trip_max_ms': float(latency.max() * 1e3)}
+                **percentiles_ms(self.latencies, 'round_trip')}
+
+    def close(self, complete: bool, error: BaseException | None = None, what: str = 'run') -> None:
+        """End the relay: hold the controller, told why (unless a hold already went), and close the link.
+        ``complete``: every step of the ``what`` answered; ``error``: what stopped it otherwise."""
+        if complete:
+            self.hold_controller('run complete', f'{what} complete')
+        elif error is None:
+            self.hold_controller('interrupted', f'{what} stopped')
+        elif isinstance(error, KeyboardInterrupt):
+            self.hold_controller('interrupted', 'interrupted (Ctrl-C or SIGTERM)')
+        elif isinstance(error, (SafeHoldError, TimeoutError)):
+            self.hold_controller('peer silent', str(error))
+        else:
+            self.hold_controller('other', f'{type(error).__name__}: {error}')
+        self.link.close()
 
 
 @dataclass(frozen=True)
@@ -195,6 +198,10 @@ class RelaySettings:
     """N/m: of the rig's contact, for the force correction; None: the scenario's."""
     bind_host: str = LOOPBACK
     """udp: the address the relay's socket binds to."""
+
+    def topics(self, index: int) -> dict[str, str]:
+        """Pantograph ``index``'s controller topics."""
+        return controller_topics(self.command_topic, self.measurement_topic, self.hold_topic, index)
 
 
 def relay_problems(settings: RelaySettings, pantographs: int = 1) -> list[str]:
@@ -231,10 +238,7 @@ def make_relay(index: int, settings: RelaySettings, transport: Transport, exchan
         except OSError as error:
             raise RunError(f'rig: {error}') from None
     else:
-        topics = {kind: name.format(index=index) for kind, name in (
-            ('command', settings.command_topic), ('measurement', settings.measurement_topic),
-            ('hold', settings.hold_topic))}
-        link = TopicControllerLink(transport, topics, exchange_step_ns(exchange_step))
+        link = TopicControllerLink(transport, settings.topics(index), exchange_step_ns(exchange_step))
     stiffness = scenario.pantograph.contact_stiffness if settings.contact_stiffness is None else \
         settings.contact_stiffness
     compensator = None if settings.compensation is None else DelayCompensator(
@@ -280,7 +284,5 @@ class RelayedPantograph:
         """Nothing: the controller moves on by itself."""
 
     def close(self, complete: bool) -> None:
-        """Hold the controller (the run complete or not) and close the link."""
-        self.node.hold_controller('run complete' if complete else 'interrupted',
-                                  'replay complete' if complete else 'replay stopped')
-        self.node.link.close()
+        """Hold the controller (the replay complete or not) and close the link."""
+        self.node.close(complete, what='replay')

@@ -98,14 +98,6 @@ def serve_pantograph(scenario: Scenario, settings: RunSettings, index: int, tran
                                  f'{node.expected_step}')
     finally:
         if isinstance(node, RelayNode):
-            error = sys.exc_info()[1]
-            if node.expected_step == steps:
-                node.hold_controller('run complete', 'run complete')
-            elif isinstance(error, KeyboardInterrupt):
-                node.hold_controller('interrupted', 'interrupted (Ctrl-C or SIGTERM)')
-            elif error is not None:
-                node.hold_controller('peer silent' if isinstance(error, (PeerSilent, TimeoutError)) else 'other',
-                                     str(error))
-            node.link.close()
+            node.close(node.expected_step == steps, sys.exc_info()[1])
         transport.flush()
     return node

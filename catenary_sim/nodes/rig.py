@@ -8,12 +8,14 @@ the service with its reason.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import threading
 from typing import Any
 
 from catenary_sim.hil import protocol as p
-from catenary_sim.hil.links import FLOAT64_MULTI_ARRAY, STRING, WRENCH_STAMPED, DatagramSocket, wrench_message
+from catenary_sim.hil.links import FLOAT64_MULTI_ARRAY, STRING, WRENCH_STAMPED, DatagramSocket, step_of, \
+    wrench_message
 from catenary_sim.dynamics import exchange_step_ns
 from catenary_sim.nodes.relay import RelaySettings
 from catenary_sim.pantograph import PantographDynamics
@@ -81,9 +83,8 @@ class UdpRigServer:
                 elif isinstance(payload, p.Command):
                     reading = self.responder.on_command(header.step, payload.position, payload.velocity)
                     if reading is not None:
-                        answer = p.Measurement(reading.force, reading.actuator_position, reading.head_height,
-                                               reading.head_velocity, header.sent_ns, reading.flags)
-                        self._datagrams.send(answer, header.step, header.sim_time_ns, to=sender)
+                        self._datagrams.send(dataclasses.replace(reading, echo_ns=header.sent_ns), header.step,
+                                             header.sim_time_ns, to=sender)
                 else:
                     self.counts['unexpected'] += 1
         return self.responder.held
@@ -112,19 +113,16 @@ class TopicRigServer:
             return
         position, velocity, seconds = (float(v) for v in message.data)
         stamp = round(seconds * 1e9)
-        if stamp % self.exchange_ns:
+        if (step := step_of(stamp, self.exchange_ns)) is None:
             self.counts['malformed'] += 1      # not the time of a step
             return
-        reading = self.responder.on_command(stamp // self.exchange_ns, position, velocity)
+        reading = self.responder.on_command(step, position, velocity)
         if reading is not None:
             self._publish(wrench_message(reading.force, stamp, self.frame_id))
-
 
 
 def attach_emulated_rig(index: int, pantograph: PantographDynamics, settings: RigSettings, relay: RelaySettings,
                         transport: Transport, exchange_step: float) -> TopicRigServer:
     """An emulated rig for pantograph ``index`` on the relay's controller topics of ``transport``."""
-    topics = {kind: name.format(index=index) for kind, name in (
-        ('command', relay.command_topic), ('measurement', relay.measurement_topic), ('hold', relay.hold_topic))}
     rig = EmulatedRig(pantograph, settings, exchange_step)
-    return TopicRigServer(RigResponder(rig), transport, topics, exchange_step_ns(exchange_step))
+    return TopicRigServer(RigResponder(rig), transport, relay.topics(index), exchange_step_ns(exchange_step))
