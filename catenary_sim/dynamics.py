@@ -2,8 +2,9 @@
 
 One exchange step Δtₓ at a time (the lock-step of DESIGN §4): the contact forces of the step are held over
 it while the contact points move on at the train speed, the catenary sub-stepping with its own stable Δt.
-Tension-only droppers act through the nonlinear force g(u) = Bᵀ min(P + k B u, 0) (P the preload, k the
-stiffness, B u the elongation): zero while a dropper is in tension, and the removal of its force once slack.
+Tension-only droppers act through the nonlinear force g(u, u̇) (catenary_sim.steppers.TensionOnlySprings):
+zero while a dropper is in tension (P + k B u ≥ 0: P the preload, k the stiffness, B u the elongation), and
+the removal of its whole force once slack, the elastic part and its share β·k of the Rayleigh damping.
 """
 from __future__ import annotations
 
@@ -36,7 +37,8 @@ def exchange_step_ns(exchange_step: float) -> int:
 
 
 def slack_droppers(model: CatenaryModel) -> TensionOnlySprings | None:
-    """The model's tension-only droppers on the reduced DOFs (None if there are none)."""
+    """The model's tension-only droppers on the reduced DOFs (None if there are none), each with its share
+    β·k (N·s/m) of the stiffness-proportional damping, which it loses with its stiffness when slack."""
     springs = model.droppers
     if not model.scenario.droppers.tension_only or len(springs.lower) == 0:
         return None
@@ -44,7 +46,8 @@ def slack_droppers(model: CatenaryModel) -> TensionOnlySprings | None:
     return TensionOnlySprings(
         elongation=(springs.elongation_operator(model.dofs.size) @ model.transform).tocsr(),
         upper=reduced[springs.upper], lower=reduced[springs.lower],
-        stiffness=springs.stiffness, preload=springs.preload)
+        stiffness=springs.stiffness, preload=springs.preload,
+        damping=model.scenario.damping.rayleigh_beta * springs.stiffness)
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,8 @@
-"""Time integration of M ü + C u̇ + K u = f + g(u), C = αM + βK (Rayleigh), by name.
+"""Time integration of M ü + C u̇ + K u = f + g(u, u̇), C = αM + βK (Rayleigh), by name.
 
-f is the external force (N) held over each step; g(u) an optional nonlinear internal force (N), here the
-correction of slack droppers. Schemes:
+f is the external force (N) held over each step; g(u, u̇) an optional nonlinear internal force (N), here the
+correction of slack droppers: it removes both the elastic and the damping force a slack dropper would carry
+in the linear model. Schemes:
 
 - ``central-difference``: the paper's Eq. 14–15, u_{n+1} = 2u_n − u_{n−1} + Δt² M⁻¹ (f_n + g(u_n) − K u_n −
   C u̇_n), written in its equivalent leapfrog form (v at half steps). The damping force needs u̇_n, which
@@ -13,7 +14,8 @@ correction of slack droppers. Schemes:
   its displacements obey the central-difference recursion, so its energy stays bounded too; but its start
   and the velocity it uses for damping and reports are first order.
 - ``newmark``: implicit average acceleration (γ = 1/2, β_N = 1/4), unconditionally stable, second order;
-  the accuracy reference. The effective matrix is factorised once; g(u) is resolved by fixed-point iteration.
+  the accuracy reference. The effective matrix is factorised once; slack droppers are solved exactly per step
+  by an active set (Woodbury corrections of that one factorisation).
 
 Every stepper holds its state explicitly (u, v, a, step index) so a run can be checkpointed and compared.
 """
@@ -39,9 +41,12 @@ IntArray = NDArray[np.int64]
 class TensionOnlySprings:
     """Springs that carry no compression (slack droppers), as a correction to a linear model holding them.
 
-    Spring i joins reduced DOFs ``upper[i]`` (+1 in B) and ``lower[i]`` (−1); its tension is
-    P + k·(B u) (N). The linear model applies −Bᵀ k B u; where the tension would be negative the spring is
-    slack, and the correction g(u) = Bᵀ min(P + k B u, 0) removes its force (N).
+    Spring i joins reduced DOFs ``upper[i]`` (+1 in B) and ``lower[i]`` (−1); its elongation is B u (m) and
+    its tension P + k·(B u) (N). The linear model applies −Bᵀ (k B u + c B u̇): the elastic force and the
+    spring's share c = β·k of the stiffness-proportional damping βK. A spring whose tension would be
+    negative is slack and carries no force at all, so the correction
+    g(u, u̇) = Bᵀ [P + k B u + c B u̇]_slack removes its whole force: preload, elastic and damping (N).
+    Slackness is geometric (the tension P + k B u < 0): a slack dropper has no strain rate to damp.
     """
 
     elongation: sp.csr_matrix
@@ -52,18 +57,29 @@ class TensionOnlySprings:
     """N/m"""
     preload: Array
     """N, tension at u = 0"""
+    damping: Array
+    """N·s/m: each spring's viscous coefficient inside the linear model's damping (β·k for Rayleigh)."""
 
     def tension(self, u: Array) -> Array:
         """Tension (N) each spring would carry at displacements u (m) if it could push."""
         return self.preload + self.stiffness * (self.elongation @ u)
 
-    def add_force(self, u: Array, out: Array) -> None:
-        """Add g(u) (N) into ``out`` in place."""
+    def slack_force(self, u: Array, v: Array) -> tuple[IntArray, Array]:
+        """The slack springs at (u, v) and the axial force (N, elastic + damping) the linear model gives
+        them, which the correction removes."""
         tension = self.tension(u)
         slack = np.flatnonzero(tension < 0.0)
+        if not slack.size:
+            return slack, tension[slack]
+        rate = v[self.upper[slack]] - v[self.lower[slack]]
+        return slack, tension[slack] + self.damping[slack] * rate
+
+    def add_force(self, u: Array, v: Array, out: Array) -> None:
+        """Add g(u, v) (N) into ``out`` in place (u in m, v in m/s)."""
+        slack, force = self.slack_force(u, v)
         if slack.size:                     # Bᵀ t on the slack springs: + at the upper DOF, − at the lower
-            out[self.upper[slack]] += tension[slack]
-            out[self.lower[slack]] -= tension[slack]
+            out[self.upper[slack]] += force   # (each DOF belongs to one spring: no repeated index)
+            out[self.lower[slack]] -= force
 
 STEPPERS = ('central-difference', 'euler', 'symplectic-euler', 'newmark', 'modal')
 EXPLICIT = ('central-difference', 'euler', 'symplectic-euler')
@@ -211,7 +227,7 @@ class Stepper:
             net += s.damping @ v
         np.subtract(force, net, out=net)
         if s.nonlinear is not None:
-            s.nonlinear.add_force(u, net)
+            s.nonlinear.add_force(u, v, net)
         return net
 
     def _add_mass_damping(self, v: Array, net: Array) -> None:
@@ -308,8 +324,9 @@ class Newmark(Stepper):
 
     The force is piecewise constant (held over each step), so where it jumps at t_n the acceleration a_n
     is corrected by M⁻¹ (f_n − f_{n−1}) before the step; the trapezoidal rule then integrates it exactly.
-    Tension-only springs are solved exactly at the end of the step: an active-set iteration on the slack
-    set S, each solve a Woodbury correction (A − c B_Sᵀ k_S B_S)⁻¹ of the one factorised effective matrix
+    Tension-only springs are solved exactly at the end of the step, their elastic and damping force both
+    removed while slack: an active-set iteration on the slack set S, each solve a Woodbury correction
+    (A − B_Sᵀ D_S B_S)⁻¹, D = diag(c k + Δt/2 c_d), of the one factorised effective matrix
     A = M + Δt/2 C + Δt²/4 K (c = Δt²/4), with A⁻¹Bᵀ computed once.
     """
 
@@ -343,13 +360,19 @@ class Newmark(Stepper):
         v_predicted = st.v + 0.5 * self.dt * a_start
         a = self._lu.solve(force - s.stiffness @ u_predicted - self._damping @ v_predicted)
         if s.nonlinear is not None:
-            a = self._with_slack_springs(a, u_predicted)
+            a = self._with_slack_springs(a, u_predicted, v_predicted)
         st.u = u_predicted + self._c * a
         st.v = v_predicted + 0.5 * self.dt * a
         st.a = a
         st.step += 1
 
-    def _with_slack_springs(self, linear: Array, u_predicted: Array) -> Array:
+    def _with_slack_springs(self, linear: Array, u_predicted: Array, v_predicted: Array) -> Array:
+        """The acceleration with the slack springs' whole force removed (see the class docstring).
+
+        With u = u_p + c·a and v = v_p + Δt/2·a the removed force B_Sᵀ(P + k B u + c_d B v) is
+        B_Sᵀ r + B_Sᵀ D B_S a, r = P + k B u_p + c_d B v_p, D = diag(c k + Δt/2 c_d); so
+        (A − B_Sᵀ D B_S) a = (the linear right-hand side) + B_Sᵀ r, solved by Woodbury on A.
+        """
         springs = self.system.nonlinear
         assert springs is not None
         slack = springs.tension(u_predicted + self._c * linear) < 0.0
@@ -359,9 +382,11 @@ class Newmark(Stepper):
                 return linear
             z = self._response[:, slack]
             b_slack = springs.elongation[slack]
-            k = springs.stiffness[slack]
-            shifted = linear + z @ (springs.preload[slack] + k * (b_slack @ u_predicted))
-            capacitance = np.diag(1.0 / (self._c * k)) - self._coupling[np.ix_(slack, slack)]
+            k, damping = springs.stiffness[slack], springs.damping[slack]
+            removed = springs.preload[slack] + k * (b_slack @ u_predicted) + damping * (b_slack @ v_predicted)
+            shifted = linear + z @ removed
+            coefficient = self._c * k + 0.5 * self.dt * damping
+            capacitance = np.diag(1.0 / coefficient) - self._coupling[np.ix_(slack, slack)]
             a = shifted + z @ np.linalg.solve(capacitance, b_slack @ shifted)
             now_slack = springs.tension(u_predicted + self._c * a) < 0.0
             if np.array_equal(now_slack, slack):
