@@ -18,6 +18,8 @@ import yaml
 from catenary_sim.units import SI_UNIT, UnitError, to_si
 
 DEFAULT_SCENARIO = 'pantocat'
+ANCHORS = ('pinned', 'clamped')
+"""Boundary conditions at the line's ends (Line.anchors)."""
 """The scenario a command runs when it is given none."""
 
 
@@ -55,6 +57,9 @@ class Line:
     contact_wire_presag: float
     analysis_spans: tuple[int, int]
     """First and last span of the analysis window, counted from 1, inclusive."""
+    anchors: str = 'pinned'
+    """Boundary condition of both wires at the line's two ends: 'pinned' (no displacement, free rotation)
+    or 'clamped' (no displacement, no rotation; beam elements only)."""
 
     @property
     def length(self) -> float:
@@ -337,6 +342,7 @@ def _read_line(top: _Section) -> Line | None:
     system_height = s.quantity('system_height', 'length')
     presag = s.quantity('contact_wire_presag', 'length', allow_minimum=True, default=0.0)
     analysis = s.raw('analysis_spans', expected='[first, last] span numbers, counted from 1')
+    anchors = s.choice('anchors', ANCHORS, default='pinned')
     s.close()
     window: tuple[int, int] | None = None
     if analysis is not _MISSING:
@@ -351,7 +357,7 @@ def _read_line(top: _Section) -> Line | None:
         s.error('contact_wire_presag', f'got {presag:g} m; it must be smaller than the system height '
                 f'({system_height:g} m)')
         presag = None
-    values = (spans, span_length, system_height, presag, window)
+    values = (spans, span_length, system_height, presag, window, anchors)
     return None if any(v is None for v in values) else Line(*values)  # type: ignore[arg-type]
 
 
@@ -527,6 +533,10 @@ def parse_scenario(text: str, source: str = '<string>') -> Scenario:
     train = _read_train(top)
     safety = _read_safety(top)
     top.close()
+    if line is not None and discretisation is not None and line.anchors == 'clamped' \
+            and discretisation.wire_element == 'string':
+        errors.append("line.anchors: got 'clamped'; string wires have no rotations to clamp (expected 'pinned', "
+                      "or model.wire_element: beam)")
     if errors:
         raise ConfigError(source, errors)
     return Scenario(name, description, line, discretisation, contact_wire, messenger_wire,  # type: ignore

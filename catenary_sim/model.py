@@ -8,7 +8,8 @@ with gravity and the preloads of droppers, steady arms and spring supports, so t
 M ü + C u̇ + K u = f has no gravity term: f holds only the pantograph forces (and, in the dynamics, the
 correction of slack droppers).
 
-Constraints (line-end anchors, rigid messenger supports, rigid droppers) are applied by a transformation
+Constraints (line-end anchors, pinned or, for beams, clamped; rigid messenger supports, rigid droppers) are
+applied by a transformation
 u_full = T u: the full DOFs number every node of both wires, the reduced ones only the independent DOFs.
 """
 from __future__ import annotations
@@ -140,7 +141,9 @@ def build_model(scenario: Scenario) -> CatenaryModel:
     mass_full = (sp.block_diag([w.mass for w in wires]) + sp.diags(masses)).tocsr()
     gravity = np.concatenate([w.gravity for w in wires]) - masses * STANDARD_GRAVITY
 
-    fixed = [dofs(MESSENGER, mesh.anchors), dofs(CONTACT, mesh.anchors)]
+    fixed = [dofs(wire, mesh.anchors) for wire in (MESSENGER, CONTACT)]
+    if line.anchors == 'clamped':
+        fixed += [dofs(wire, mesh.anchors, component=1) for wire in (MESSENGER, CONTACT)]
     if scenario.messenger_support_stiffness is None:
         fixed.append(supports)
     rigid = drop.model == 'rigid'

@@ -10,6 +10,7 @@ line:
   system_height: 1.2 m           # DESIGN §9
   contact_wire_presag: 0 m       # DESIGN §9: no presag
   analysis_spans: [5, 6]         # DESIGN §9: spans 5 and 6, x = 240-360 m
+  anchors: pinned                # assumed: no rotation restraint at the line's ends (the source gives none); clamped is the other choice
 
 model:
   wire_element: beam

@@ -12,6 +12,7 @@ line:
   system_height: 1.2 m           # Bruni 2015
   contact_wire_presag: 55 mm     # Bruni 2015: at mid-span, parabolic between the end droppers
   analysis_spans: [10, 11]       # the central two spans, counted from 1 (x = 495-605 m)
+  anchors: pinned                # assumed: the benchmark's end condition is not given here; clamped is the other choice
 
 model:
   wire_element: beam             # Euler-Bernoulli beams under tension (field practice, DESIGN §2)

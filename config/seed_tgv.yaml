@@ -11,6 +11,7 @@ line:
   system_height: 1.4 m           # assumed: the usual encumbrance of French high-speed simple catenaries
   contact_wire_presag: 0 m       # assumed: the paper's model has no presag (its conclusion asks for it)
   analysis_spans: [3, 3]         # the central span
+  anchors: pinned                # paper §4.1: string wires, which have no rotations to clamp
 
 model:
   wire_element: string          # paper §4.1, Eq. 12: wires as strings of lumped masses

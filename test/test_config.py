@@ -150,3 +150,14 @@ def test_null_is_refused_where_a_value_is_expected(section, key):
     data[section][key] = None
     errors = _errors(data)
     assert len(errors) == 1 and errors[0].startswith(f'{section}.{key}: got null; expected')
+
+
+def test_clamped_anchors_need_beams():
+    data = _base()
+    data['line']['anchors'] = 'clamped'
+    assert parse_scenario(yaml.safe_dump(data)).line.anchors == 'clamped'
+    data['model']['wire_element'] = 'string'
+    assert _errors(data) == ["line.anchors: got 'clamped'; string wires have no rotations to clamp (expected "
+                             "'pinned', or model.wire_element: beam)"]
+    data['line']['anchors'] = 'welded'
+    assert _errors(data) == ["line.anchors: got 'welded'; expected one of pinned, clamped"]

@@ -1,13 +1,17 @@
 """The FE model: element matrices against exact string and beam solutions, assembly, interpolation."""
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import scipy.sparse.linalg as spla
 
 from catenary_sim.assembly import assemble_wire, interpolation_matrix
 from catenary_sim.elements import BeamElement, StringElement
-from catenary_sim.mesh import build_mesh
+from catenary_sim.config import ANCHORS
+from catenary_sim.mesh import CONTACT, build_mesh
+from catenary_sim.model import build_model
 
 TENSION, LENGTH, FORCE = 20e3, 60.0, 150.0  # N, m, N: a contact wire span
 
@@ -133,3 +137,22 @@ def test_mesh_has_nodes_at_supports_and_droppers():
     assert np.allclose(mesh.x[mesh.support_nodes], [0, 55, 110, 165])
     assert np.allclose(mesh.x[mesh.dropper_nodes], np.add.outer([0, 55, 110], [4.5, 10.25, 50.5]).ravel())
     assert np.diff(mesh.x).max() <= 0.25 + 1e-12
+
+
+
+def test_anchor_condition_holds_the_wire_ends(scenarios):
+    # Under a force 1 m from the first anchor the contact wire's end rotation is free when pinned and held at
+    # zero when clamped (exactly: the DOF is eliminated); the clamped end is stiffer, so the uplift under the
+    # force is smaller, but only a little 1 m away, beyond the beam's boundary layer √(EI/T) = 0.1 m:
+    # between 50 % and 100 % of the pinned uplift.
+    base = scenarios['en50318_2002_like']
+    end_rotation, uplift = {}, {}
+    for anchors in ANCHORS:
+        line = dataclasses.replace(base.line, spans=2, analysis_spans=(1, 1), anchors=anchors)
+        model = build_model(dataclasses.replace(base, line=line))
+        operator = model.contact_wire_operator(np.array([1.0]))
+        u = spla.spsolve(model.stiffness.tocsc(), operator.T.toarray()[:, 0] * FORCE)
+        end_rotation[anchors] = model.full(u)[model.dofs(CONTACT, 0, component=1)]
+        uplift[anchors] = float((operator @ u)[0])
+    assert abs(end_rotation['pinned']) > 1e-5 and end_rotation['clamped'] == 0.0
+    assert 0.5 * uplift['pinned'] < uplift['clamped'] < uplift['pinned']
