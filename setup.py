@@ -30,6 +30,7 @@ setup(
         'rosbags>=0.11,<0.12',
         'cyclonedds>=0.10.5,<12',
         'mcap>=1.1,<2',
+        'numba>=0.58,<0.70',          # the compiled catenary sub-steps (catenary_sim.kernels)
     ],
     extras_require={'test': ['pytest>=7.4,<10', 'pyarrow>=14,<25'], 'parquet': ['pyarrow>=14,<25']},
     zip_safe=False,

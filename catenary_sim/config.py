@@ -152,11 +152,13 @@ class Pantograph:
 
 @dataclass(frozen=True)
 class Train:
-    """Train speed (m/s), number of pantographs and their spacing (m)."""
+    """Train speed (m/s), number of pantographs, their spacing (m) and where the last one starts (m)."""
 
     speed: float
     pantographs: int
     spacing: float
+    start: float = 0.0
+    """Position of the last pantograph at t = 0, m along the line; 0: the line's first support."""
 
 
 @dataclass(frozen=True)
@@ -492,11 +494,12 @@ def _read_train(top: _Section) -> Train | None:
     speed = s.quantity('speed', 'speed')
     count = s.integer('pantographs', minimum=1, default=1)
     spacing = s.quantity('spacing', 'length', allow_minimum=True, default=0.0)
+    start = s.quantity('start', 'length', allow_minimum=True, default=0.0)
     s.close()
     if count is not None and spacing is not None and count > 1 and spacing == 0.0:
         s.error('spacing', f'got 0 m for {count} pantographs; several pantographs need a spacing > 0 m')
         spacing = None
-    values = (speed, count, spacing)
+    values = (speed, count, spacing, start)
     return None if any(v is None for v in values) else Train(*values)  # type: ignore[arg-type]
 
 
@@ -560,3 +563,26 @@ def load_scenario(name_or_path: str | Path = DEFAULT_SCENARIO) -> Scenario:
     """Load a scenario file, or a shipped scenario by name; raise ConfigError on any problem."""
     path = scenario_path(name_or_path)
     return parse_scenario(path.read_text(encoding='utf-8'), str(path))
+
+
+
+def with_values(scenario: Scenario, values: dict[str, Any], label: str = 'changed') -> Scenario:
+    """The scenario with fields set by their dotted paths (e.g. ``{'damping.rayleigh_alpha': '2 1/s'}``),
+    validated as a file would be; its text is rewritten, so a recording of it reproduces it."""
+    data = yaml.safe_load(scenario.source_text)
+    for path, value in values.items():
+        *sections, key = path.split('.')
+        node = data
+        for section in sections:
+            node = node.setdefault(section, {})
+        node[key] = value
+    return parse_scenario(yaml.safe_dump(data, sort_keys=False, allow_unicode=True), f'{scenario.name} ({label})')
+
+
+def with_longer_run_in(scenario: Scenario, spans: int) -> Scenario:
+    """The scenario with ``spans`` more spans before its analysis window and the same spans after it (for
+    run-in studies)."""
+    first, last = scenario.line.analysis_spans
+    return with_values(scenario, {'line.spans': scenario.line.spans + spans,
+                                  'line.analysis_spans': [first + spans, last + spans]},
+                       f'{spans} more spans of run-in')

@@ -8,8 +8,9 @@ the removal of its whole force once slack, the elastic part and its share β·k 
 """
 from __future__ import annotations
 
-import bisect
+import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,6 +26,9 @@ DEFAULT_MODAL_FMAX = 100.0
 """Hz: the modal scheme keeps every mode below this by default."""
 STABILITY_MARGIN = 0.9
 """Fraction of the stable step an explicit scheme uses when the catenary step is chosen automatically."""
+STATIC_START_PASSES = 50
+STATIC_START_TOLERANCE = 1e-9
+"""N: change of the contact forces at which the static start has settled."""
 
 
 def exchange_step_ns(exchange_step: float) -> int:
@@ -79,7 +83,6 @@ class ContactPoints:
         self.model = model
         k = model.element.dofs_per_node
         self._x = model.mesh.x
-        self._nodes = list(model.mesh.x)
         self._local = model.dofs(CONTACT, 0) + np.arange(2 * k)
         self._k = k
         self.reduced_of_full = self.reduced_index(model)
@@ -95,30 +98,41 @@ class ContactPoints:
 
     def weights(self, position: float) -> tuple[IntArray, Array, float]:
         """Reduced DOFs, weights, and the design height (m) of the contact wire at ``position`` (m)."""
-        xi, length, full, reduced, keep = self._locate(position)
+        xi, length, full, reduced = self._locate(np.array([position]))
         shape = self.model.element.shape(xi, length)[0]
-        return reduced[keep], shape[keep], float(shape @ self._design[full])
+        keep = reduced[0] >= 0
+        return reduced[0][keep], shape[keep], float(shape @ self._design[full[0]])
+
+    def spread(self, positions: Array) -> tuple[IntArray, Array]:
+        """For points at ``positions`` (m, any shape): reduced DOFs and weights (shape + (2k,)) that spread a
+        force at each onto the DOFs; a fixed DOF gets weight 0 (on DOF 0)."""
+        xi, length, _, reduced = self._locate(np.ravel(positions))
+        shape = self.model.element.shape(xi, length)
+        shape[reduced < 0] = 0.0
+        trailing = np.shape(positions) + (reduced.shape[1],)
+        return np.maximum(reduced, 0).reshape(trailing), shape.reshape(trailing)
 
     def point(self, position: float) -> WirePoint:
         """The interpolation of the contact wire at ``position`` (m), with its derivative along the line."""
-        xi, length, full, reduced, keep = self._locate(position)
+        xi, length, full, reduced = self._locate(np.array([position]))
         shape = self.model.element.shape(xi, length)[0]
         slope = self.model.element.slope(xi, length)[0]
-        return WirePoint(reduced[keep], shape[keep], slope[keep], float(shape @ self._design[full]),
-                         float(slope @ self._design[full]))
+        keep = reduced[0] >= 0
+        return WirePoint(reduced[0][keep], shape[keep], slope[keep], float(shape @ self._design[full[0]]),
+                         float(slope @ self._design[full[0]]))
 
-    def _locate(self, position: float) -> tuple[Array, Array, IntArray, IntArray, Array]:
-        """For the element holding ``position`` (m): the local coordinate and length (m) as 1-arrays, its
-        full DOFs, their reduced ones and which of those are free."""
+    def _locate(self, positions: Array) -> tuple[Array, Array, IntArray, IntArray]:
+        """For the element holding each position (m): local coordinates, lengths (m), full DOFs and their
+        reduced ones (−1 where fixed), one row per position."""
         x = self._x
-        if not x[0] <= position <= x[-1]:
-            raise ValueError(f'contact point: got x = {position:g} m; it must lie on the line, '
+        outside = (positions < x[0]) | (positions > x[-1]) | np.isnan(positions)
+        if outside.any():
+            raise ValueError(f'contact point: got x = {positions[outside][0]:g} m; it must lie on the line, '
                              f'{x[0]:g} m ≤ x ≤ {x[-1]:g} m')
-        element = min(bisect.bisect_right(self._nodes, position) - 1, len(x) - 2)
+        element = np.minimum(np.searchsorted(x, positions, side='right') - 1, len(x) - 2)
         length = x[element + 1] - x[element]
-        full = self._local + self._k * element
-        reduced = self.reduced_of_full[full]
-        return np.array([(position - x[element]) / length]), np.array([length]), full, reduced, reduced >= 0
+        full = self._local[None, :] + self._k * element[:, None]
+        return (positions - x[element]) / length, length, full, self.reduced_of_full[full]
 
 
 class CatenaryDynamics:
@@ -126,9 +140,10 @@ class CatenaryDynamics:
 
     def __init__(self, model: CatenaryModel, scheme: str, exchange_step: float, speed: float,
                  time_step: float | None = None, modal_fmax: float = DEFAULT_MODAL_FMAX, linear: bool = False,
-                 modes: Modes | None = None):
+                 modes: Modes | None = None, compiled: bool = True):
         """``modal_fmax`` (Hz): the modes the modal scheme keeps, unless ``modes`` are given (of this model's
-        K and M); ``linear``: droppers never slacken."""
+        K and M); ``linear``: droppers never slacken; ``compiled``: the explicit schemes' compiled sub-steps
+        (False: their numpy reference)."""
         self.model = model
         self.speed = speed
         self.exchange_step = exchange_step
@@ -152,18 +167,37 @@ class CatenaryDynamics:
         if scheme == 'modal' and modes is None:
             modes = compute_modes(model.stiffness, model.mass, fmax=modal_fmax)
         self.stepper = make_stepper(scheme, self.system, self.time_step,
-                                    modes=None if modes is None else (modes.omega, modes.shapes))
+                                    modes=None if modes is None else (modes.omega, modes.shapes), compiled=compiled)
         self.points = ContactPoints(model)
-        self._force = np.zeros(model.n_dofs)
 
     def start(self, positions: Array, forces: Array) -> None:
         """Start at rest in the static deflection under ``forces`` (N) at ``positions`` (m)."""
+        load = self.model.contact_wire_operator(positions).T @ np.asarray(forces, dtype=float)
+        self.stepper.start(self._statics.solve(load)[0][:, 0], np.zeros(self.model.n_dofs), load)
+
+    def start_in_equilibrium(self, positions: Array, static_force: Callable[[Array], Array]) -> Array:
+        """Start at rest in static equilibrium with pantographs at ``positions`` (m) whose static contact
+        forces (N) on a still wire at heights h (m) are ``static_force(h)``; returns those forces.
+
+        The fixed point F = static_force(h(F)) is iterated from the forces on the design geometry: each pass
+        contracts the error by about the pantograph's static stiffness times the wire's elasticity (below
+        0.1 on the shipped cases), so it settles to 1e-9 N in a few passes of the one factorisation."""
+        design = np.array([self.points.weights(float(x))[2] for x in positions])
         operator = self.model.contact_wire_operator(positions)
-        load = operator.T @ np.asarray(forces, dtype=float)
-        u, _ = StaticSolver(self.model).solve(load)
-        self._set_force(positions, forces)
-        self.stepper.start(u[:, 0], np.zeros(self.model.n_dofs), self._force)
-        self._clear_force()
+        forces = static_force(design)
+        for _ in range(STATIC_START_PASSES):
+            heights = design + operator @ self._statics.solve(operator.T @ forces)[0][:, 0]
+            settled, forces = forces, static_force(heights)
+            if np.abs(forces - settled).max() <= STATIC_START_TOLERANCE:
+                self.start(positions, forces)
+                return forces
+        raise StepError(f'static start: the contact forces did not settle in {STATIC_START_PASSES} passes '
+                        f'(last change {np.abs(forces - settled).max():.3g} N)')
+
+    @functools.cached_property
+    def _statics(self) -> StaticSolver:
+        """The statics on one factorisation of K, droppers slackening."""
+        return StaticSolver(self.model)
 
     @property
     def time(self) -> float:
@@ -190,10 +224,9 @@ class CatenaryDynamics:
         In each sub-step the force acts at the point's position at the middle of the sub-step (midpoint
         rule), which keeps the moving load second order in the time step.
         """
-        for substep in range(self.substeps):
-            self._set_force(positions + self.speed * (substep + 0.5) * self.time_step, forces)
-            self.stepper.advance(self._force)
-            self._clear_force()
+        travelled = self.speed * (np.arange(self.substeps) + 0.5) * self.time_step
+        dofs, weights = self.points.spread(positions[None, :] + travelled[:, None])
+        self.stepper.advance_loaded(dofs, weights, forces)
 
     def contact_wire_displacement(self, nodes: IntArray) -> Array:
         """Current vertical displacement (m) of contact-wire nodes from the design geometry."""
@@ -202,16 +235,6 @@ class CatenaryDynamics:
         displacement[reduced < 0] = 0.0
         return displacement
 
-    def _set_force(self, positions: Array, forces: Array) -> None:
-        self._touched = []
-        for position, force in zip(positions, forces):
-            dofs, weights, _ = self.points.weights(float(position))
-            np.add.at(self._force, dofs, weights * force)
-            self._touched.append(dofs)
-
-    def _clear_force(self) -> None:
-        for dofs in self._touched:
-            self._force[dofs] = 0.0
 
 
 def moving_force_uplift(model: CatenaryModel, scheme: str, force: float, speed: float, start: float,

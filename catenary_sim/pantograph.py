@@ -1,10 +1,17 @@
 """A lumped-mass pantograph and its contact with the wire (penalty or kinematic), one exchange step at a time.
 
-Coordinates z (m) are the masses' displacements from the pantograph's static equilibrium under its static
-uplift F0 with the contact force equal to F0. In them the equations are M z̈ + C ż + K z = e_head (F0 − P)
-whichever mass F0 acts on (a constant force only sets the equilibrium's spring preloads),
-P the contact force; for one mass without suspension this is the paper's Eq. 13, M Ÿ = P0 − P. The head's
-height (m, in the wire's frame: above the contact wire's height at the supports) is reference + z_head.
+Coordinates z (m) are the masses' displacements from the pantograph's working position: the position in
+which it presses with exactly its static uplift F0 on a contact wire held at its design height at the supports
+(the line's nominal contact-wire height, 0 in the wire's frame). In them the equations are
+M z̈ + C ż + K z = e_head (F0 − P) whichever mass F0 acts on (a constant force only sets the springs'
+preloads), P the contact force; for one mass without suspension this is the paper's Eq. 13, M Ÿ = P0 − P.
+The head's height (m, in the wire's frame) is reference + z_head, the reference being the head's working
+height: F0/k_c above the wire's design height with penalty contact (the head presses F0/k_c into the wire),
+the wire's design height with kinematic contact. So the static force depends on the wire's height only
+through the pantograph's own springs, never on where a run starts.
+
+A pantograph starts at rest in static equilibrium on the first wire height it meets (``static_equilibrium``):
+the catenary side solves the same law for its own static start, so both begin in one equilibrium.
 
 Contact (unilateral: P ≥ 0, separation when it would be negative):
 - ``penalty``: P = k_c · max(0, head height − wire height), k_c the scenario's contact stiffness.
@@ -21,7 +28,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from catenary_sim.config import Pantograph
-from catenary_sim.steppers import SecondOrderSystem, Stepper, make_stepper, stable_step
+from catenary_sim.steppers import Array, SecondOrderSystem, Stepper, make_stepper, stable_step
 
 CONTACT_MODELS = ('penalty', 'kinematic')
 HEAD = 0
@@ -58,13 +65,42 @@ class ContactState:
     """m/s, upward positive."""
 
 
+def working_height(config: Pantograph, static_uplift: float, contact: str) -> float:
+    """The head's height (m, wire frame) at z = 0: pressing F0 on the wire at its design height (0)."""
+    return static_uplift / config.contact_stiffness if contact == 'penalty' else 0.0
+
+
+def static_equilibrium(config: Pantograph, static_uplift: float, contact: str, wire_height: float
+                       ) -> tuple[Array, float]:
+    """The pantograph at rest on a still wire at ``wire_height`` (m, wire frame): its displacements z (m,
+    head first) and the contact force (N).
+
+    Penalty: K z = e_head (F0 − k_c (h_ref + z_head − w)), i.e. (K + k_c e eᵀ) z = e (F0 − k_c (h_ref − w)),
+    regular even without a roof spring. Kinematic: z_head = w − h_ref, the other masses where their springs
+    balance, P = F0 − (K z)_head. Least squares picks the smallest z where a mass is free (no spring)."""
+    stiffness = pantograph_system(config).stiffness.toarray()
+    reference = working_height(config, static_uplift, contact)
+    if contact == 'penalty':
+        k_c = config.contact_stiffness
+        stiffness[HEAD, HEAD] += k_c
+        load = np.zeros(len(stiffness))
+        load[HEAD] = static_uplift - k_c * (reference - wire_height)
+        z = np.linalg.lstsq(stiffness, load, rcond=None)[0]
+        return z, k_c * max(0.0, reference + z[HEAD] - wire_height)
+    z = np.zeros(len(stiffness))
+    z[HEAD] = wire_height - reference
+    if len(z) > 1:
+        rest = slice(HEAD + 1, None)
+        z[rest] = np.linalg.lstsq(stiffness[rest, rest], -stiffness[rest, HEAD] * z[HEAD], rcond=None)[0]
+    return z, max(0.0, static_uplift - float(stiffness[HEAD] @ z))
+
+
 class PantographDynamics:
     """One pantograph: computes the contact force of a step from the wire under it, then advances the step.
 
     ``exchange_step`` (s) is split into equal sub-steps of the chosen scheme, each at most half its stable
-    step. The head starts in static equilibrium at the wire it first meets: its reference height (z = 0) is
-    set by the first wire height it is given, raised by F0/k_c for penalty contact so that the first
-    contact force is the static uplift F0.
+    step. The head's reference height is its working height (module docstring); the pantograph starts at rest
+    in static equilibrium on the first wire height it is given.
     """
 
     def __init__(self, config: Pantograph, speed: float, scheme: str, exchange_step: float,
@@ -74,7 +110,9 @@ class PantographDynamics:
         self.config = config
         self.contact = contact
         self.static_uplift = config.static_uplift(speed)
-        self.reference_height: float | None = None
+        self.reference_height = working_height(config, self.static_uplift, contact)
+        """m, wire frame: the head's height at z = 0."""
+        self._started = False
         self.exchange_step = exchange_step
         system = pantograph_system(config)
         limit = stable_step(system, scheme) if scheme != 'newmark' else math.inf
@@ -85,11 +123,9 @@ class PantographDynamics:
         self._head_force = np.zeros(system.size)
         self._in_contact = True
         self._wire_velocity: float | None = None
-        self.stepper.start(np.zeros(system.size), np.zeros(system.size), self._head_force)
 
     @property
     def head_height(self) -> float:
-        assert self.reference_height is not None, 'the head height is known once the wire has been met'
         return self.reference_height + float(self.stepper.state.u[HEAD])
 
     @property
@@ -98,9 +134,11 @@ class PantographDynamics:
 
     def contact_force(self, wire_height: float, wire_velocity: float) -> ContactState:
         """The contact force (N) for this step from the wire's height (m) and velocity (m/s) under the head."""
-        if self.reference_height is None:
-            penetration = self.static_uplift / self.config.contact_stiffness if self.contact == 'penalty' else 0.0
-            self.reference_height = wire_height + penetration
+        if not self._started:
+            z, force = static_equilibrium(self.config, self.static_uplift, self.contact, wire_height)
+            self._head_force[HEAD] = self.static_uplift - force
+            self.stepper.start(z, np.zeros(len(z)), self._head_force)
+            self._started = True
         if self.contact == 'penalty':
             force = self.config.contact_stiffness * max(0.0, self.head_height - wire_height)
         else:

@@ -16,7 +16,7 @@ from catenary_sim.config import Scenario
 from catenary_sim.dynamics import DEFAULT_MODAL_FMAX, CatenaryDynamics, WireState, exchange_step_ns
 from catenary_sim.mesh import Array
 from catenary_sim.model import CatenaryModel
-from catenary_sim.pantograph import CONTACT_MODELS, ContactState, PantographDynamics
+from catenary_sim.pantograph import CONTACT_MODELS, ContactState, PantographDynamics, static_equilibrium
 from catenary_sim.steppers import STEPPERS
 
 DEFAULT_EXCHANGE_STEP = 1e-3
@@ -42,7 +42,8 @@ class RunSettings:
     modal_fmax: float = DEFAULT_MODAL_FMAX
     """Hz: with the modal stepper, the modes kept."""
     start: float | None = None
-    """Position of the last pantograph at t = 0; None: the start of the second span."""
+    """Position of the last pantograph at t = 0; None: the scenario's train.start (by default the line's
+    first support, x = 0)."""
     end: float | None = None
     """The run stops when the last pantograph reaches it; None: the end of the analysis window."""
     safety_limits: bool = True
@@ -53,7 +54,7 @@ class RunSettings:
     def from_scenario(cls, scenario: Scenario, **overrides: object) -> RunSettings:
         """The scenario's train, with any field overridden (None values are ignored)."""
         train = scenario.train
-        values = dict(speed=train.speed, pantographs=train.pantographs, spacing=train.spacing)
+        values = dict(speed=train.speed, pantographs=train.pantographs, spacing=train.spacing, start=train.start)
         values.update({k: v for k, v in overrides.items() if v is not None})
         return cls(**values)  # type: ignore[arg-type]
 
@@ -108,7 +109,7 @@ def exchange_steps(start: float, end: float, settings: RunSettings) -> int:
 
 def run_span(scenario: Scenario, settings: RunSettings) -> tuple[float, float]:
     """Where the last pantograph starts and stops (m)."""
-    start = scenario.line.span_length if settings.start is None else settings.start
+    start = scenario.train.start if settings.start is None else settings.start
     end = scenario.line.analysis_window[1] if settings.end is None else settings.end
     return start, end
 
@@ -132,7 +133,17 @@ class CatenarySide:
         self.dynamics = CatenaryDynamics(model, settings.stepper, settings.exchange_step, settings.speed,
                                          settings.catenary_time_step, settings.modal_fmax)
         uplift = scenario.pantograph.static_uplift(settings.speed)
-        self.dynamics.start(self.start_positions, np.full(settings.pantographs, uplift))
+
+        def static_forces(heights: Array) -> Array:
+            return np.array([static_equilibrium(scenario.pantograph, uplift, settings.contact, h)[1]
+                             for h in heights])
+
+        self.start_forces = self.dynamics.start_in_equilibrium(self.start_positions, static_forces)
+        """Contact forces (N) of the static start, pantograph 0 first."""
+
+    def run_in(self) -> Array:
+        """Distance (m) each pantograph runs before the analysis window, pantograph 0 (the shortest) first."""
+        return self.model.scenario.line.analysis_window[0] - self.start_positions
 
     def positions(self, step: int) -> Array:
         """Contact-point positions (m) at exchange step ``step``."""

@@ -31,6 +31,7 @@ import scipy.sparse.linalg as spla
 from scipy.linalg import expm
 from numpy.typing import NDArray
 
+from catenary_sim.kernels import SCHEME_CODES, BandedMatrix, explicit_substeps
 from catenary_sim.linalg import factorise_spd
 
 Array = NDArray[np.float64]
@@ -41,12 +42,13 @@ IntArray = NDArray[np.int64]
 class TensionOnlySprings:
     """Springs that carry no compression (slack droppers), as a correction to a linear model holding them.
 
-    Spring i joins reduced DOFs ``upper[i]`` (+1 in B) and ``lower[i]`` (−1); its elongation is B u (m) and
-    its tension P + k·(B u) (N). The linear model applies −Bᵀ (k B u + c B u̇): the elastic force and the
-    spring's share c = β·k of the stiffness-proportional damping βK. A spring whose tension would be
-    negative is slack and carries no force at all, so the correction
-    g(u, u̇) = Bᵀ [P + k B u + c B u̇]_slack removes its whole force: preload, elastic and damping (N).
-    Slackness is geometric (the tension P + k B u < 0): a slack dropper has no strain rate to damp.
+    Spring i joins reduced DOFs ``upper[i]`` (+1 in B) and ``lower[i]`` (−1); its elongation is B u (m). The
+    linear model gives it the axial force P + k B u + c B u̇ (N, tension positive): its preload, its elastic
+    force and its share c = β·k of the stiffness-proportional damping βK. A spring cannot push: where that
+    force would be negative it is slack and carries nothing, so the correction
+    g(u, u̇) = Bᵀ min(P + k B u + c B u̇, 0) removes its whole force, elastic and damping together. (Deciding
+    slackness on the whole force keeps the force continuous where a dropper goes slack, so an implicit
+    scheme's active set has one consistent answer.)
     """
 
     elongation: sp.csr_matrix
@@ -61,25 +63,20 @@ class TensionOnlySprings:
     """N·s/m: each spring's viscous coefficient inside the linear model's damping (β·k for Rayleigh)."""
 
     def tension(self, u: Array) -> Array:
-        """Tension (N) each spring would carry at displacements u (m) if it could push."""
+        """Elastic tension (N) each spring would carry at displacements u (m) if it could push."""
         return self.preload + self.stiffness * (self.elongation @ u)
 
-    def slack_force(self, u: Array, v: Array) -> tuple[IntArray, Array]:
-        """The slack springs at (u, v) and the axial force (N, elastic + damping) the linear model gives
-        them, which the correction removes."""
-        tension = self.tension(u)
-        slack = np.flatnonzero(tension < 0.0)
-        if not slack.size:
-            return slack, tension[slack]
-        rate = v[self.upper[slack]] - v[self.lower[slack]]
-        return slack, tension[slack] + self.damping[slack] * rate
+    def axial_force(self, u: Array, v: Array) -> Array:
+        """Axial force (N, elastic + damping) each spring would carry at (u, v) (m, m/s) if it could push."""
+        return self.tension(u) + self.damping * (self.elongation @ v)
 
     def add_force(self, u: Array, v: Array, out: Array) -> None:
         """Add g(u, v) (N) into ``out`` in place (u in m, v in m/s)."""
-        slack, force = self.slack_force(u, v)
+        force = self.axial_force(u, v)
+        slack = np.flatnonzero(force < 0.0)
         if slack.size:                     # Bᵀ t on the slack springs: + at the upper DOF, − at the lower
-            out[self.upper[slack]] += force   # (each DOF belongs to one spring: no repeated index)
-            out[self.lower[slack]] -= force
+            out[self.upper[slack]] += force[slack]    # (each DOF belongs to one spring: no repeated index)
+            out[self.lower[slack]] -= force[slack]
 
 STEPPERS = ('central-difference', 'euler', 'symplectic-euler', 'newmark', 'modal')
 EXPLICIT = ('central-difference', 'euler', 'symplectic-euler')
@@ -150,7 +147,7 @@ def stable_step(system: SecondOrderSystem, scheme: str) -> float:
     probe = SecondOrderSystem(sp.csr_matrix([[1.0]]), sp.csr_matrix([[omega**2]]), system.alpha, system.beta)
 
     def spectral_radius(dt: float) -> float:
-        stepper = _SCHEMES[scheme](probe, dt, check_stability=False)  # type: ignore[call-arg]
+        stepper = _SCHEMES[scheme](probe, dt, check_stability=False, compiled=False)  # type: ignore[call-arg]
         columns = []
         for u, v, a in np.eye(3):
             stepper.state = StepperState(np.array([u]), np.array([v]), np.array([a]))
@@ -208,6 +205,18 @@ class Stepper:
         """One step of Δt with the external force ``force`` (N) held over it."""
         raise NotImplementedError
 
+    def advance_loaded(self, point_dofs: IntArray, point_weights: Array, forces: Array) -> None:
+        """``len(point_dofs)`` steps under point forces ``forces`` (N, one per point), spread in step s onto
+        the DOFs ``point_dofs[s, p]`` with the weights ``point_weights[s, p]`` (steps × points × weights).
+
+        The reference: one ``advance`` per step on the force vector those make."""
+        load = np.zeros(self.system.size)
+        for dofs, weights in zip(point_dofs, point_weights):
+            for point, force in enumerate(forces):
+                np.add.at(load, dofs[point], weights[point] * force)
+            self.advance(load)
+            load[dofs.ravel()] = 0.0
+
     def displacement(self, dofs: IntArray) -> Array:
         """Current displacements (m) of the given DOFs."""
         return self.state.u[dofs]
@@ -241,21 +250,47 @@ class Stepper:
 
 @dataclass
 class ExplicitStepper(Stepper):
-    """Shared part of the explicit schemes: lumped mass and the stability check."""
+    """Shared part of the explicit schemes: lumped mass, the stability check, and the compiled sub-steps.
+
+    With ``compiled`` (the default where the system has no discrete dampers), ``advance_loaded`` runs all
+    its steps in one compiled loop (catenary_sim.kernels) doing the same arithmetic as the numpy ``advance``
+    of each scheme, which stays the reference (``compiled=False``)."""
 
     check_stability: bool = True
+    compiled: bool = True
 
     def __post_init__(self) -> None:
         super().__post_init__()
         mass = self.system.lumped_mass()
         self._inverse_mass = 1.0 / mass
         self._alpha_mass = self.system.alpha * mass
+        self.compiled = self.compiled and self.system.damping is None
+        if self.compiled:
+            springs = self.system.nonlinear
+            if springs is None:
+                empty = np.zeros(0)
+                spring_arrays = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), empty, empty, empty)
+            else:
+                spring_arrays = (springs.upper.astype(np.int64), springs.lower.astype(np.int64),
+                                 springs.stiffness, springs.preload, springs.damping)
+            self._kernel_system = (*BandedMatrix.from_sparse(self.system.stiffness).arrays(),
+                                   float(self.system.beta), self._alpha_mass, self._inverse_mass, *spring_arrays)
+            self._kernel_scratch = tuple(np.zeros(self.system.size) for _ in range(3))
         if self.check_stability:
             limit = stable_step(self.system, self.name)
             if self.dt > limit:
                 extra = ' (forward Euler needs damping to be stable at all)' if limit == 0 else ''
                 raise StepError(f'time step: got {self.dt:.4g} s; the {self.name} scheme is stable on this '
                                 f'model only below {limit:.4g} s{extra}')
+
+    def advance_loaded(self, point_dofs: IntArray, point_weights: Array, forces: Array) -> None:
+        if not self.compiled:
+            super().advance_loaded(point_dofs, point_weights, forces)
+            return
+        s = self.state
+        explicit_substeps(SCHEME_CODES[self.name], self.dt, *self._kernel_system, point_dofs, point_weights,
+                          np.asarray(forces, dtype=float), s.u, s.v, s.a, *self._kernel_scratch)
+        s.step += len(point_dofs)
 
     def _add_mass_damping(self, v: Array, net: Array) -> None:
         np.multiply(v, self._alpha_mass, out=self._work)
@@ -371,11 +406,16 @@ class Newmark(Stepper):
 
         With u = u_p + c·a and v = v_p + Δt/2·a the removed force B_Sᵀ(P + k B u + c_d B v) is
         B_Sᵀ r + B_Sᵀ D B_S a, r = P + k B u_p + c_d B v_p, D = diag(c k + Δt/2 c_d); so
-        (A − B_Sᵀ D B_S) a = (the linear right-hand side) + B_Sᵀ r, solved by Woodbury on A.
+        (A − B_Sᵀ D B_S) a = (the linear right-hand side) + B_Sᵀ r, solved by Woodbury on A. A spring is
+        slack where its axial force at the end of the step would be negative.
         """
         springs = self.system.nonlinear
         assert springs is not None
-        slack = springs.tension(u_predicted + self._c * linear) < 0.0
+
+        def slack_at(a: Array) -> Array:
+            return springs.axial_force(u_predicted + self._c * a, v_predicted + 0.5 * self.dt * a) < 0.0
+
+        slack = slack_at(linear)
         a = linear
         for _ in range(NEWMARK_ITERATIONS):
             if not slack.any():
@@ -388,7 +428,7 @@ class Newmark(Stepper):
             coefficient = self._c * k + 0.5 * self.dt * damping
             capacitance = np.diag(1.0 / coefficient) - self._coupling[np.ix_(slack, slack)]
             a = shifted + z @ np.linalg.solve(capacitance, b_slack @ shifted)
-            now_slack = springs.tension(u_predicted + self._c * a) < 0.0
+            now_slack = slack_at(a)
             if np.array_equal(now_slack, slack):
                 return a
             slack = now_slack
@@ -472,13 +512,15 @@ _SCHEMES: dict[str, type[Stepper]] = {cls.name: cls for cls in (CentralDifferenc
 
 
 def make_stepper(name: str, system: SecondOrderSystem, dt: float, check_stability: bool = True,
-                 modes: tuple[Array, Array] | None = None) -> Stepper:
+                 modes: tuple[Array, Array] | None = None, compiled: bool = True) -> Stepper:
     """A stepper by name (one of STEPPERS) for ``system`` with step ``dt`` (s); the modal one needs
-    ``modes`` = (ω in rad/s, mass-normalised shapes)."""
+    ``modes`` = (ω in rad/s, mass-normalised shapes); ``compiled``: an explicit scheme's compiled sub-steps
+    (False: the numpy reference)."""
     if name not in _SCHEMES:
         raise StepError(f'stepper: got {name!r}; expected one of {", ".join(STEPPERS)}')
     if name in EXPLICIT:
-        return _SCHEMES[name](system, dt, check_stability=check_stability)  # type: ignore[call-arg]
+        return _SCHEMES[name](system, dt, check_stability=check_stability,  # type: ignore[call-arg]
+                              compiled=compiled)
     if name == 'modal':
         if modes is None:
             raise StepError('the modal stepper needs the modes of the system')

@@ -82,10 +82,11 @@ def test_central_differences_and_newmark_agree_on_pantocat(pantocat_runs):
 
 def test_pantocat_is_in_the_benchmark_region(pantocat_runs):
     # Plausibility, not validation: PantoCat at 320 km/h keeps contact, Fm near the static uplift 169.3 N
-    # (within 2 %: the roof spring shifts it with the mean head height) and σ between 40 and 80 N.
+    # (within 5 %: the 160 N/m roof spring lowers it by the mean head height above the working height, 3.3 %
+    # measured; test_start checks that relation) and σ between 40 and 80 N.
     statistics = pantocat_runs['central-difference']
     assert statistics['loss_of_contact_pct'] == 0.0
-    assert statistics['mean_N'] == pytest.approx(0.00097 * 320**2 + 70, rel=0.02)
+    assert statistics['mean_N'] == pytest.approx(0.00097 * 320**2 + 70, rel=0.05)
     assert 40 < statistics['std_N'] < 80
 
 

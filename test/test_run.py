@@ -117,7 +117,7 @@ def test_an_interrupted_run_leaves_a_closed_bag_and_an_incomplete_summary(scenar
 @pytest.mark.parametrize('overrides, message', [
     (dict(speed=0.0), 'speed: got 0.0 m/s; expected a speed > 0 m/s'),
     (dict(pantographs=2, spacing=60.0, end=300.0), 'past the end of the line at 315 m'),
-    (dict(pantographs=3, spacing=50.0), 'inside or past the analysis window'),
+    (dict(pantographs=3, spacing=70.0), 'inside or past the analysis window'),
     (dict(pantographs=2), 'spacing: got 0.0 m; 2 pantographs need a spacing > 0 m'),
     (dict(start=400.0), 'start/end'),
 ])

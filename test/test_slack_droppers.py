@@ -40,6 +40,11 @@ def _run(scheme: str, dt: float, steps: int) -> tuple[np.ndarray, np.ndarray]:
     return np.array(u), np.array(v)
 
 
+def _axial_force(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The dropper's axial force (N) in the linear model, elastic + damping: slack where negative."""
+    return PRELOAD + DROPPER_STIFFNESS * (u[:, 0] - u[:, 1]) + BETA * DROPPER_STIFFNESS * (v[:, 0] - v[:, 1])
+
+
 @pytest.mark.parametrize('scheme', SCHEMES)
 def test_a_slack_dropper_transmits_no_force(scheme):
     # While the dropper is slack the upper mass must move exactly as the same mass alone on its ground spring
@@ -48,8 +53,8 @@ def test_a_slack_dropper_transmits_no_force(scheme):
     # arithmetic differs only in order). Before the fix the dropper's β·k = 10 N·s/m still acted while
     # slack: the upper mass then moved 10 % off over the slack phase (measured).
     dt, steps = 2e-5, 1500
-    u, _ = _run(scheme, dt, steps)
-    taut = PRELOAD + DROPPER_STIFFNESS * (u[:, 0] - u[:, 1]) >= 0.0
+    u, v = _run(scheme, dt, steps)
+    taut = _axial_force(u, v) >= 0.0
     assert taut.any() and not taut[0], 'the dropper must go slack and re-tension for the test to mean anything'
     slack_steps = int(np.argmax(taut))
     alone = SecondOrderSystem(mass=sp.csr_matrix([[UPPER_MASS]]), stiffness=sp.csr_matrix([[GROUND_STIFFNESS]]),
@@ -67,24 +72,24 @@ def test_a_slack_dropper_transmits_no_force(scheme):
 
 @pytest.mark.parametrize('scheme', ('central-difference', 'newmark'))
 def test_energy_of_a_slackening_cycle(scheme):
-    # Energy bookkeeping over 0.1 s, in which the dropper goes slack, re-tensions with a jerk and bounces:
-    # E(t) + (energy dissipated) stays E(0), with the dissipation counted only where it acts, β·K_ground on
-    # the upper mass always and β·k in the dropper only while it is taut. E is the kinetic energy, the ground
-    # spring's and the dropper's (V(e) = ½ k e² taut, −P e − ½ P²/k slack: the work against the tension
-    # change from equilibrium). With Δt = 2e-6 s (ω_max Δt ≈ 4e-4) the balance holds within 1e-3 of E(0)
-    # (the kinks at slackening cost O(Δt) each); had the dropper kept its damping while slack, ∫β·k ė² over
-    # the slack phase would break it by about 0.1 of E(0).
+    # Work and energy over 0.1 s, in which the dropper goes slack, re-tensions with a jerk and bounces: the
+    # masses' kinetic energy plus the ground spring's must change by the work of the dropper's actual force,
+    # max(0, P + k e + c ė) (nothing while slack), less what the ground spring's damping β·K_ground takes.
+    # With Δt = 2e-6 s (ω_max Δt ≈ 4e-4) the balance holds within 1e-3 of the initial energy (the kinks
+    # where the dropper slackens and re-tensions cost O(Δt) each); had the dropper kept its damping while
+    # slack, ∫ c ė² over the slack phase would break it by about 0.1 of it.
     dt, steps = 2e-6, 50_000
     u, v = _run(scheme, dt, steps)
-    e, rate = u[:, 0] - u[:, 1], v[:, 0] - v[:, 1]
-    k, p = DROPPER_STIFFNESS, PRELOAD
-    taut = p + k * e >= 0.0
-    dropper_energy = np.where(taut, 0.5 * k * e**2, -p * e - 0.5 * p**2 / k)
-    energy = (0.5 * UPPER_MASS * v[:, 0]**2 + 0.5 * LOWER_MASS * v[:, 1]**2
-              + 0.5 * GROUND_STIFFNESS * u[:, 0]**2 + dropper_energy)
-    power = BETA * GROUND_STIFFNESS * v[:, 0]**2 + np.where(taut, BETA * k * rate**2, 0.0)
-    dissipated = np.concatenate([[0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * dt)])
+    rate = v[:, 0] - v[:, 1]
+    axial = _axial_force(u, v)
+    taut = axial >= 0.0
+    mechanical = (0.5 * UPPER_MASS * v[:, 0]**2 + 0.5 * LOWER_MASS * v[:, 1]**2
+                  + 0.5 * GROUND_STIFFNESS * u[:, 0]**2)
+    # The dropper's force change from equilibrium, max(0, ·) − P, pulls the masses together: power −(f − P) ė.
+    power = -(np.maximum(axial, 0.0) - PRELOAD) * rate - BETA * GROUND_STIFFNESS * v[:, 0]**2
+    work = np.concatenate([[0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * dt)])
+    initial = -PRELOAD * START_SLACK - PRELOAD**2 / (2 * DROPPER_STIFFNESS)   # the dropper's, lifted 5 mm
     assert (~taut).sum() > 1000 and taut[-10_000:].any() and not taut[0], 'a whole slack phase and a re-tension'
-    wrongly_dissipated = np.sum(np.where(taut, 0.0, BETA * k * rate**2)) * dt
-    assert wrongly_dissipated > 0.05 * energy[0], 'the test must be able to tell the two models apart'
-    assert np.abs(energy + dissipated - energy[0]).max() < 1e-3 * energy[0]
+    wrongly_dissipated = np.sum(np.where(taut, 0.0, BETA * DROPPER_STIFFNESS * rate**2)) * dt
+    assert wrongly_dissipated > 0.05 * initial, 'the test must be able to tell the two models apart'
+    assert np.abs(mechanical - mechanical[0] - work).max() < 1e-3 * initial

@@ -131,8 +131,9 @@ def test_explicit_schemes_refuse_a_consistent_mass(released_catenary):
 
 def test_newmark_solves_slack_droppers_exactly(scenarios):
     # One Newmark step with droppers going slack must satisfy its implicit equation
-    # (M + Δt/2 C + Δt²/4 K) a = f − K u_p − C v_p + g(u_p + Δt²/4 a), g the slack correction at the END of
-    # the step: the active-set/Woodbury solution leaves only round-off (1e-9 of the load).
+    # (M + Δt/2 C + Δt²/4 K) a = f − K u_p − C v_p + g(u_p + Δt²/4 a, v_p + Δt/2 a), g the slack correction
+    # (elastic and damping force) at the END of the step: the active-set/Woodbury solution leaves only
+    # round-off (1e-9 of the load).
     from catenary_sim.dynamics import slack_droppers
     model = build_model(with_spans(scenarios['pantocat'], 3))
     damping = model.scenario.damping
@@ -154,7 +155,7 @@ def test_newmark_solves_slack_droppers_exactly(scenarios):
     v_predicted = before.v + dt / 2 * before.a
     a = stepper.state.a
     g = np.zeros(system.size)
-    springs.add_force(stepper.state.u, g)
+    springs.add_force(stepper.state.u, stepper.state.v, g)
     assert np.any(g != 0)
     effective = system.mass + dt / 2 * damping_matrix + c * system.stiffness
     residual = effective @ a - (load - system.stiffness @ u_predicted - damping_matrix @ v_predicted + g)

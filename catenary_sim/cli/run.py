@@ -32,6 +32,10 @@ def add_run_options(parser: argparse.ArgumentParser) -> None:
                         help='pace the exchange steps to the wall clock; record deadline misses and latency')
     parser.add_argument('--no-safety-limits', action='store_true',
                         help="do not check the scenario's safety limits (an offline study beyond a rig's limits)")
+    parser.add_argument('--start', type=float, metavar='M',
+                        help="where the last pantograph starts, m along the line (default: the scenario's "
+                             'train.start, 0 = the first support); the run-in before the analysis window is '
+                             'in summary.json')
     parser.add_argument('--time-step', type=float, metavar='S',
                         help='catenary time step in s, dividing the exchange step (default: the largest stable '
                              'one with a 10 %% margin)')
@@ -65,6 +69,7 @@ def settings_from_args(scenario: Any, args: argparse.Namespace, speed_kmh: float
         scenario, speed=None if kmh is None else kmh * KMH, pantographs=getattr(args, 'pantographs', None),
         spacing=getattr(args, 'spacing', None), stepper=args.stepper,
         exchange_step=args.exchange_step, catenary_time_step=args.time_step, modal_fmax=args.modal_fmax,
+        start=args.start,
         safety_limits=not args.no_safety_limits)
 
 

@@ -1,0 +1,64 @@
+"""The compiled sub-steps against their numpy reference (catenary_sim.kernels, catenary_sim.steppers)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from catenary_sim.dynamics import CatenaryDynamics
+from catenary_sim.kernels import BandedMatrix, _product
+from catenary_sim.steppers import EXPLICIT
+
+
+@pytest.mark.parametrize('name', ['seed_tgv', 'pantocat', 'en50318_2002_like'])
+def test_banded_product_equals_scipy_s(models, name):
+    # Summed in CSR's own order (left entries, the band's diagonals, right entries), the product is scipy's
+    # to the last bit: the band holds the wires, the entries outside it droppers and rigid ties.
+    stiffness = models[name].stiffness
+    banded = BandedMatrix.from_sparse(stiffness)
+    x = np.random.default_rng(1).standard_normal(stiffness.shape[0])
+    out = np.empty_like(x)
+    _product(*banded.arrays(), x, out)
+    assert np.array_equal(out, stiffness @ x)
+    assert len(banded.left[0]) + len(banded.right[0]) + np.count_nonzero(banded.band) == stiffness.nnz
+
+
+def test_banded_matrix_holds_any_sparse_matrix():
+    matrix = sp.random(300, 300, density=0.05, random_state=2, format='csr') + sp.eye(300)
+    banded = BandedMatrix.from_sparse(matrix)
+    x = np.random.default_rng(3).standard_normal(300)
+    out = np.empty_like(x)
+    _product(*banded.arrays(), x, out)
+    assert np.allclose(out, matrix @ x, rtol=1e-13, atol=1e-13)
+
+
+@pytest.mark.parametrize('scheme', EXPLICIT)
+@pytest.mark.parametrize('name', ['seed_tgv', 'pantocat', 'en50318_2002_like'])
+def test_compiled_substeps_equal_the_numpy_reference(models, name, scheme):
+    # 1 000 catenary sub-steps under two pantographs pressing 100–500 N (slackening droppers near them):
+    # the kernel does the reference's floating-point operations in the same order, so the states agree to
+    # the last bit (measured: identical); the bound, 1e-12 of the motion, leaves room for a compiler that
+    # fuses a multiply and an add.
+    model = models[name]
+    span = model.scenario.line.span_length
+    exchange_step = 1e-3 if scheme != 'euler' else 2.5e-4
+    runs = [CatenaryDynamics(model, scheme, exchange_step, 80.0, compiled=compiled) for compiled in (True, False)]
+    assert runs[0].stepper.compiled and not runs[1].stepper.compiled
+    positions = np.array([1.5 * span, 1.1 * span])
+    slack_seen = 0
+    steps = 1000 // runs[0].substeps
+    for run in runs:
+        run.start(positions, np.array([300.0, 300.0]))
+        for step in range(steps):
+            forces = 300.0 + 200.0 * np.sin(np.array([0.02, 0.03]) * step)
+            run.advance(positions + 80.0 * step * exchange_step, forces)
+            springs = run.system.nonlinear
+            if springs is not None and run is runs[0]:
+                slack_seen += int((springs.axial_force(run.stepper.state.u, run.stepper.state.v) < 0).any())
+    compiled, reference = (run.stepper.state for run in runs)
+    if model.scenario.droppers.tension_only:
+        assert slack_seen > steps // 10, 'droppers must go slack for the test to cover the correction'
+    for field in ('u', 'v', 'a'):
+        motion = np.abs(getattr(reference, field)).max()
+        assert np.abs(getattr(compiled, field) - getattr(reference, field)).max() <= 1e-12 * motion
+    assert compiled.step == reference.step == steps * runs[0].substeps

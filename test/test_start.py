@@ -1,0 +1,91 @@
+"""How a run starts: pantograph and catenary in one static equilibrium, a start that does not bias the mean
+force, and a run-in long enough that the analysis window no longer sees the start."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from catenary_sim.config import Scenario, with_longer_run_in, with_values
+from catenary_sim.pantograph import working_height
+from catenary_sim.recording import read_bag
+from catenary_sim.runner import run_in_process
+from catenary_sim.simulation import CatenarySide, RunSettings, make_pantographs
+
+
+def _window_statistics(scenario: Scenario, folder, **settings) -> dict:
+    summary = run_in_process(scenario, RunSettings.from_scenario(scenario, **settings), folder).summary
+    assert summary['complete']
+    return summary['pantographs'][0]
+
+
+@pytest.mark.parametrize('name, start', [('pantocat', 0.0), ('pantocat', 30.0), ('en50318_2002_like', 27.0)])
+def test_pantographs_start_in_the_catenary_s_static_equilibrium(scenarios, models, name, start):
+    # The catenary starts deflected under the static contact forces it solved for, and each pantograph,
+    # placing itself in equilibrium on the wire height it is first given, answers exactly those forces
+    # (to the fixed point's 1e-9 N tolerance, here 1e-7 N for the round-off of two paths).
+    scenario = scenarios[name]
+    settings = RunSettings.from_scenario(scenario, pantographs=2, spacing=70.0, start=start)
+    side = CatenarySide(models[name], settings)
+    wire = side.wire_state(0)
+    answers = [p.contact_force(h, v).force
+               for p, h, v in zip(make_pantographs(scenario, settings), wire.height, wire.velocity)]
+    assert np.abs(np.array(answers) - side.start_forces).max() < 1e-7
+    if start == 0.0:    # on the anchor the wire is at its design height: exactly the static uplift there
+        assert side.start_forces[-1] == pytest.approx(scenario.pantograph.static_uplift(settings.speed), abs=1e-9)
+
+
+@pytest.fixture(scope='module')
+def shipped_runs(scenarios, tmp_path_factory):
+    """Each shipped scenario as shipped (from its first support): pantograph 0's statistics and series."""
+    cache = {}
+
+    def run(name: str):
+        if name not in cache:
+            scenario = scenarios[name]
+            result = run_in_process(scenario, RunSettings.from_scenario(scenario),
+                                    tmp_path_factory.mktemp(name) / 'bag')
+            collector, _ = read_bag(result.directory)
+            cache[name] = result.summary['pantographs'][0], collector.series(0, result.summary['exchange_step_s'])
+        return cache[name]
+    return run
+
+
+def test_the_start_position_does_not_move_the_mean_force(scenarios, tmp_path):
+    # The pantograph's working height is the wire's design height, not the wire under it at the start. On
+    # the EN case a start at mid-span, 28 mm of static uplift there, used to lower Fm by 50 N/m × 28 mm =
+    # 1.4 N (1.2 %). With the shipped light damping (α = 0.0125 1/s) the start transient alone moves Fm by
+    # up to 0.3 % (bench/run_in.py), so the bias is looked for where the transient has died out: with
+    # α = 2 1/s (ξ ≥ 16 % below 1 Hz) the two starts must give Fm within the issue's 0.1 %.
+    scenario = with_values(scenarios['en50318_2002_like'], {'damping.rayleigh_alpha': '2 1/s'}, 'damped')
+    at_support = _window_statistics(scenario, tmp_path / 'support', start=0.0)
+    mid_span = _window_statistics(scenario, tmp_path / 'mid', start=30.0)
+    assert mid_span['mean_N'] == pytest.approx(at_support['mean_N'], rel=1e-3)
+
+
+def test_the_mean_force_follows_the_mean_head_height(scenarios, shipped_runs):
+    # Averaged over the window the pantograph's inertia and damper forces nearly vanish, so its mean force is
+    # the static law about the working height: Fm = F0 − (mean head height − working height) / Σ(1/k_i),
+    # the springs in series. Within 0.5 % of Fm (what remains is m·Δv/T and c·Δz/T over the window).
+    for name in ('pantocat', 'en50318_2002_like'):
+        scenario = scenarios[name]
+        statistics, series = shipped_runs(name)
+        config, speed = scenario.pantograph, scenario.train.speed
+        start, end = scenario.line.analysis_window
+        inside = (series.position >= start) & (series.position < end)
+        uplift = config.static_uplift(speed)
+        above_working = series.head_height[inside].mean() - working_height(config, uplift, 'penalty')
+        compliance = sum(1.0 / k for k in config.stiffnesses)
+        assert statistics['raw']['mean_N'] == pytest.approx(uplift - above_working / compliance, rel=5e-3)
+
+
+@pytest.mark.parametrize('name, tolerance', [('pantocat', 0.01), ('en50318_2002_like', 0.025)])
+def test_two_more_spans_of_run_in_leave_the_window_s_sigma(scenarios, shipped_runs, tmp_path, name, tolerance):
+    # Starting at the first support, two more spans of run-in move σ in the analysis window by less than the
+    # issue's 1 % on PantoCat (9 spans of run-in; measured −0.3 %). The EN case's line has 4 spans before its
+    # window: two more move σ by 1.9 %, hence 2.5 % here; past 6 spans σ stays within ±1.2 % (README,
+    # bench/run_in.py). seed_tgv's one-span window does not settle at all (±10 %: strings, rigid droppers,
+    # loss of contact), which the README says instead of a test.
+    scenario = scenarios[name]
+    shipped, _ = shipped_runs(name)
+    longer = _window_statistics(with_longer_run_in(scenario, 2), tmp_path / 'longer')
+    assert longer['std_N'] == pytest.approx(shipped['std_N'], rel=tolerance)
