@@ -80,6 +80,9 @@ class Discretisation:
     wire_element: str
     element_length: float
     mass_matrix: str
+    rotary_inertia_scale: float = 1.0
+    """Factor (≥ 1) on the beams' rotational lumped masses: lowers ω_max and so raises the explicit schemes'
+    stable step; 1 is the unscaled model (its effect on the results: bench/mesh_convergence.py)."""
 
 
 @dataclass(frozen=True)
@@ -248,7 +251,7 @@ class _Section:
                  default: Any = _MISSING) -> float | None:
         """A quantity of the given kind in SI, > minimum (or ≥ minimum when allow_minimum)."""
         relation = '≥' if allow_minimum else '>'
-        expected = f'a {kind} {relation} {minimum:g} {SI_UNIT[kind]}'
+        expected = f'a {kind} {relation} {minimum:g} {SI_UNIT[kind]}'.rstrip()
         value = self.raw(key, default, expected)
         if value is _MISSING or value is None:
             return None
@@ -263,7 +266,8 @@ class _Section:
             return None
         if number < minimum or (number == minimum and not allow_minimum):
             relation = '≥' if allow_minimum else '>'
-            self.errors.append(f'{where}: got {value!r}; a {kind} must be {relation} {minimum:g} {SI_UNIT[kind]}')
+            self.errors.append(f'{where}: got {value!r}; a {kind} must be {relation} '
+                               f'{minimum:g} {SI_UNIT[kind]}'.rstrip())
             return None
         return number
 
@@ -369,8 +373,14 @@ def _read_discretisation(top: _Section) -> Discretisation | None:
         return None
     values = (s.choice('wire_element', ('beam', 'string')),
               s.quantity('element_length', 'length'),
-              s.choice('mass_matrix', ('lumped', 'consistent'), default='lumped'))
+              s.choice('mass_matrix', ('lumped', 'consistent'), default='lumped'),
+              s.quantity('rotary_inertia_scale', 'factor', minimum=1.0, allow_minimum=True, default=1.0))
     s.close()
+    element, _, mass, scale = values
+    if scale not in (None, 1.0) and (element, mass) != ('beam', 'lumped'):
+        s.error('rotary_inertia_scale', f'got {scale:g}; scaling rotary inertia needs wire_element: beam and '
+                'mass_matrix: lumped (expected 1 here)')
+        return None
     return None if any(v is None for v in values) else Discretisation(*values)  # type: ignore[arg-type]
 
 

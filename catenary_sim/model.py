@@ -139,6 +139,11 @@ def build_model(scenario: Scenario) -> CatenaryModel:
     stiffness_full = (sp.block_diag([w.stiffness for w in wires]) + droppers.matrix(dofs.size)
                       + ground_springs.matrix(dofs.size)).tocsr()
     mass_full = (sp.block_diag([w.mass for w in wires]) + sp.diags(masses)).tocsr()
+    if disc.rotary_inertia_scale != 1.0:     # lumped beams (checked at load): scale the rotational diagonal
+        rotations = np.concatenate([dofs(wire, np.arange(len(mesh.x)), component=1) for wire in (MESSENGER, CONTACT)])
+        scale = np.ones(dofs.size)
+        scale[rotations] = disc.rotary_inertia_scale
+        mass_full = (sp.diags(scale) @ mass_full).tocsr()
     gravity = np.concatenate([w.gravity for w in wires]) - masses * STANDARD_GRAVITY
 
     fixed = [dofs(wire, mesh.anchors) for wire in (MESSENGER, CONTACT)]

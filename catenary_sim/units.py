@@ -31,6 +31,7 @@ UNITS: dict[str, dict[str, float]] = {
     'time': {'s': 1.0, 'ms': 1e-3},
     'damping': {'N*s/m': 1.0, 'N s/m': 1.0, 'N·s/m': 1.0},
     'quadratic drag': {'N*s^2/m^2': 1.0, 'N/(m/s)^2': 1.0, 'N/(km/h)^2': 1.0 / KMH**2},
+    'factor': {'': 1.0},
 }
 """For each kind of quantity: the units accepted in a scenario file and their factor to SI."""
 

@@ -161,3 +161,14 @@ def test_clamped_anchors_need_beams():
                              "'pinned', or model.wire_element: beam)"]
     data['line']['anchors'] = 'welded'
     assert _errors(data) == ["line.anchors: got 'welded'; expected one of pinned, clamped"]
+
+
+def test_rotary_inertia_scaling_needs_lumped_beams():
+    data = _base()
+    data['model']['rotary_inertia_scale'] = 4
+    assert parse_scenario(yaml.safe_dump(data)).discretisation.rotary_inertia_scale == 4.0
+    data['model']['mass_matrix'] = 'consistent'
+    assert _errors(data) == ['model.rotary_inertia_scale: got 4; scaling rotary inertia needs wire_element: '
+                             'beam and mass_matrix: lumped (expected 1 here)']
+    data['model']['rotary_inertia_scale'] = 0.5
+    assert _errors(data) == ['model.rotary_inertia_scale: got 0.5; a factor must be ≥ 1']

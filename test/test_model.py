@@ -156,3 +156,19 @@ def test_anchor_condition_holds_the_wire_ends(scenarios):
         uplift[anchors] = float((operator @ u)[0])
     assert abs(end_rotation['pinned']) > 1e-5 and end_rotation['clamped'] == 0.0
     assert 0.5 * uplift['pinned'] < uplift['clamped'] < uplift['pinned']
+
+
+def test_rotary_inertia_scaling_scales_only_the_rotational_masses(scenarios, models):
+    # The factor multiplies the beams' rotational lumped masses (ρl³/78 per node pair) and nothing else, so
+    # the line's translational mass is unchanged (to round-off) and the highest frequency, set by the
+    # rotations, falls (pantocat: 4 397 → 2 199 rad/s with a factor 4, measured).
+    from catenary_sim.config import with_values
+    from catenary_sim.steppers import SecondOrderSystem
+    base = models['pantocat']
+    scaled = build_model(with_values(scenarios['pantocat'], {'model.rotary_inertia_scale': 4}))
+    rotations = base.dofs(CONTACT, np.arange(len(base.mesh.x)), component=1)
+    translations = base.dofs(CONTACT, np.arange(len(base.mesh.x)))
+    assert np.allclose(scaled.mass_full.diagonal()[rotations], 4 * base.mass_full.diagonal()[rotations], rtol=1e-15)
+    assert np.array_equal(scaled.mass_full.diagonal()[translations], base.mass_full.diagonal()[translations])
+    omega = [SecondOrderSystem(m.mass, m.stiffness).highest_frequency for m in (base, scaled)]
+    assert omega[1] < 0.6 * omega[0]
