@@ -7,8 +7,10 @@ run-in; the catenary step) for the cases the README's tables show, each run in i
     python bench/contact_statistics.py --case en50318_2002_like:300:newmark:0.25e-3 --case pantocat:275
     python bench/contact_statistics.py --newmark-steps       # the Newmark step study (σ against Δt)
 
-A case is SCENARIO[:KMH[:STEPPER[:TIME_STEP_S]]]; what is left out is the scenario's (and the stepper's)
-default.
+A case is SCENARIO[:KMH[:STEPPER[:TIME_STEP_S[:EXCHANGE_STEP_S]]]]; what is left out or empty is the
+scenario's (and the stepper's) default.
+
+    python bench/contact_statistics.py --exchange-steps      # σ against the exchange step (EN case, 250 km/h)
 """
 from __future__ import annotations
 
@@ -33,15 +35,18 @@ README_CASES = (
 NEWMARK_STEPS = (1e-3, 0.5e-3, 0.25e-3, 0.125e-3)
 """s: the Newmark step study's steps, each half the one before."""
 NEWMARK_STUDY = ('pantocat', 'en50318_2002_like:250', 'en50318_2002_like:300')
+EXCHANGE_STEPS = (0.25e-3, 0.5e-3, 1e-3, 2e-3)
+"""s: the exchange steps of the coupling-error study, with the catenary at 0.25 ms."""
 
 
 def run_case(case: str) -> dict:
     """Run one case in this process; its summary's run settings and pantograph 0's statistics."""
-    name, kmh, stepper, time_step = (case.split(':') + ['', '', ''])[:4]
+    name, kmh, stepper, time_step, exchange_step = (case.split(':') + [''] * 4)[:5]
     scenario = load_scenario(name)
     settings = RunSettings.from_scenario(scenario, speed=float(kmh) * KMH if kmh else None,
                                          stepper=stepper or 'central-difference',
-                                         catenary_time_step=float(time_step) if time_step else None)
+                                         catenary_time_step=float(time_step) if time_step else None,
+                                         exchange_step=float(exchange_step) if exchange_step else None)
     with tempfile.TemporaryDirectory() as folder:
         summary = run_in_process(scenario, settings, Path(folder) / 'bag').summary
     return {'case': case, 'summary': {k: v for k, v in summary.items() if k != 'pantographs'},
@@ -88,10 +93,21 @@ def newmark_study(workers: int) -> str:
     return '\n'.join(lines)
 
 
+def exchange_step_study(workers: int) -> str:
+    """σ against the exchange step on the EN case at 250 km/h (catenary step 0.25 ms), against the finest."""
+    cases = [f'en50318_2002_like:250:central-difference:0.00025:{step!r}' for step in EXCHANGE_STEPS]
+    sigma = [r['statistics']['std_N'] for r in run_cases(cases, workers)]
+    head = ' | '.join(f'{step * 1e3:g} ms' for step in EXCHANGE_STEPS)
+    return '\n'.join([f'| Δtₓ | {head} |', '|---|' + '---|' * len(EXCHANGE_STEPS),
+                      '| σ [N] | ' + ' | '.join(f'{v:.3f}' for v in sigma) + ' |',
+                      '| vs the finest | | ' + ' | '.join(f'{v / sigma[0] - 1:+.2%}' for v in sigma[1:]) + ' |'])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--case', action='append', help='SCENARIO[:KMH[:STEPPER[:TIME_STEP_S]]] (repeatable)')
     parser.add_argument('--newmark-steps', action='store_true', help='the Newmark step study instead')
+    parser.add_argument('--exchange-steps', action='store_true', help='the exchange-step study instead')
     parser.add_argument('--workers', type=int, default=2, help='runs at a time (default 2)')
     parser.add_argument('--one', help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -99,6 +115,8 @@ def main() -> None:
         print(json.dumps(run_case(args.one)))
     elif args.newmark_steps:
         print(newmark_study(args.workers))
+    elif args.exchange_steps:
+        print(exchange_step_study(args.workers))
     else:
         print(table(run_cases(args.case or list(README_CASES), args.workers)))
 

@@ -64,15 +64,16 @@ class WireState:
 
 
 @dataclass(frozen=True)
-class WirePoint:
-    """The contact wire's interpolation at one point: reduced DOFs, their shape-function weights and the
-    weights' derivatives along the line (1/m), the design height (m) and design slope there."""
+class WirePoints:
+    """The contact wire's interpolation at points, one row per point: reduced DOFs, their shape-function
+    weights and the weights' derivatives along the line (1/m), zero on fixed DOFs (given as DOF 0); the
+    design height (m) and design slope there."""
 
     dofs: IntArray
     shape: Array
     slope: Array
-    design_height: float
-    design_slope: float
+    design_height: Array
+    design_slope: Array
 
 
 class ContactPoints:
@@ -96,13 +97,6 @@ class ContactPoints:
         reduced[rows] = cols
         return reduced
 
-    def weights(self, position: float) -> tuple[IntArray, Array, float]:
-        """Reduced DOFs, weights, and the design height (m) of the contact wire at ``position`` (m)."""
-        xi, length, full, reduced = self._locate(np.array([position]))
-        shape = self.model.element.shape(xi, length)[0]
-        keep = reduced[0] >= 0
-        return reduced[0][keep], shape[keep], float(shape @ self._design[full[0]])
-
     def spread(self, positions: Array) -> tuple[IntArray, Array]:
         """For points at ``positions`` (m, any shape): reduced DOFs and weights (shape + (2k,)) that spread a
         force at each onto the DOFs; a fixed DOF gets weight 0 (on DOF 0)."""
@@ -112,14 +106,16 @@ class ContactPoints:
         trailing = np.shape(positions) + (reduced.shape[1],)
         return np.maximum(reduced, 0).reshape(trailing), shape.reshape(trailing)
 
-    def point(self, position: float) -> WirePoint:
-        """The interpolation of the contact wire at ``position`` (m), with its derivative along the line."""
-        xi, length, full, reduced = self._locate(np.array([position]))
-        shape = self.model.element.shape(xi, length)[0]
-        slope = self.model.element.slope(xi, length)[0]
-        keep = reduced[0] >= 0
-        return WirePoint(reduced[0][keep], shape[keep], slope[keep], float(shape @ self._design[full[0]]),
-                         float(slope @ self._design[full[0]]))
+    def interpolate(self, positions: Array) -> WirePoints:
+        """The interpolation of the contact wire at ``positions`` (m), with its derivative along the line."""
+        xi, length, full, reduced = self._locate(np.ravel(positions))
+        shape = self.model.element.shape(xi, length)
+        slope = self.model.element.slope(xi, length)
+        design = self._design[full]
+        heights, slopes = np.einsum('ij,ij->i', shape, design), np.einsum('ij,ij->i', slope, design)
+        fixed = reduced < 0
+        shape[fixed] = slope[fixed] = 0.0
+        return WirePoints(np.maximum(reduced, 0), shape, slope, heights, slopes)
 
     def _locate(self, positions: Array) -> tuple[Array, Array, IntArray, IntArray]:
         """For the element holding each position (m): local coordinates, lengths (m), full DOFs and their
@@ -182,7 +178,7 @@ class CatenaryDynamics:
         The fixed point F = static_force(h(F)) is iterated from the forces on the design geometry: each pass
         contracts the error by about the pantograph's static stiffness times the wire's elasticity (below
         0.1 on the shipped cases), so it settles to 1e-9 N in a few passes of the one factorisation."""
-        design = np.array([self.points.weights(float(x))[2] for x in positions])
+        design = self.points.interpolate(positions).design_height
         operator = self.model.contact_wire_operator(positions)
         forces = static_force(design)
         for _ in range(STATIC_START_PASSES):
@@ -209,14 +205,11 @@ class CatenaryDynamics:
         the points move on at the train's speed V: the wire's vertical velocity there plus V times its slope
         (the total derivative d/dt w(x + V t, t), what a head on the wire, or an actuator standing in for
         it, moves at)."""
-        heights, rates = [], []
-        for position in positions:
-            point = self.points.point(position)
-            displacement = self.stepper.displacement(point.dofs)
-            heights.append(point.design_height + point.shape @ displacement)
-            slope = point.design_slope + point.slope @ displacement
-            rates.append(point.shape @ self.stepper.velocity(point.dofs) + self.speed * slope)
-        return WireState(np.array(heights), np.array(rates))
+        points = self.points.interpolate(positions)
+        displacement = self.stepper.displacement(points.dofs)
+        slope = points.design_slope + np.einsum('ij,ij->i', points.slope, displacement)
+        rate = np.einsum('ij,ij->i', points.shape, self.stepper.velocity(points.dofs)) + self.speed * slope
+        return WireState(points.design_height + np.einsum('ij,ij->i', points.shape, displacement), rate)
 
     def advance(self, positions: Array, forces: Array) -> None:
         """One exchange step: the contact forces (N) held while the points move on from ``positions`` (m).
@@ -252,7 +245,7 @@ def moving_force_uplift(model: CatenaryModel, scheme: str, force: float, speed: 
     uplift = np.empty(len(positions))
     for k, position in enumerate(positions):
         here = np.array([position])
-        uplift[k] = dynamics.wire_state(here).height[0] - points.weights(position)[2]
+        uplift[k] = dynamics.wire_state(here).height[0] - points.interpolate(here).design_height[0]
         dynamics.advance(here, np.array([force]))
     return positions, uplift
 

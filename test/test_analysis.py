@@ -75,7 +75,7 @@ def test_a_bag_cut_short_is_reported_and_its_complete_part_analysed(recorded, tm
     source = next(recorded.directory.glob('*.mcap'))
     data = source.read_bytes()
     (cut / source.name).write_bytes(data[:int(len(data) * fraction)])
-    window = ['--window', '126', '140']
+    window = ['--window', '70', '90']   # inside what an 85 % cut keeps (pantograph 0 runs 40-229 m)
     if fraction < 0.5:  # inside the first 1 MiB chunk: nothing complete
         with pytest.raises(SystemExit, match='holds no complete step'):
             main(['analyze', str(cut), *window])
