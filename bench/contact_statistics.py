@@ -28,8 +28,8 @@ from catenary_sim.simulation import RunSettings
 from catenary_sim.units import KMH
 
 README_CASES = (
-    'pantocat', 'pantocat::newmark', 'seed_tgv', 'seed_tgv:150',
-    'en50318_2002_like:250', 'en50318_2002_like:300',
+    'pantocat', 'pantocat::newmark', 'pantocat::newmark:0.00025', 'seed_tgv', 'seed_tgv:150',
+    'en50318_2002_like:250', 'en50318_2002_like:300', 'en50318_2002_like:250:central-difference:0.000125',
     'en50318_2002_like:250:newmark', 'en50318_2002_like:300:newmark',
 )
 NEWMARK_STEPS = (1e-3, 0.5e-3, 0.25e-3, 0.125e-3)

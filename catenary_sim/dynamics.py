@@ -26,6 +26,11 @@ DEFAULT_MODAL_FMAX = 100.0
 """Hz: the modal scheme keeps every mode below this by default."""
 STABILITY_MARGIN = 0.9
 """Fraction of the stable step an explicit scheme uses when the catenary step is chosen automatically."""
+NEWMARK_STEP = 0.5e-3
+"""s: Newmark's default step (at most; it divides the exchange step). From the convergence study of
+bench/contact_statistics.py --newmark-steps: the coarsest step whose σ lies within 0.3 % of the halved
+step's on PantoCat 320 km/h and the EN case at 250 and 300 km/h (−0.16 %, −0.01 %, −0.05 %; 1 ms misses by
+0.84 % on PantoCat)."""
 STATIC_START_PASSES = 50
 STATIC_START_TOLERANCE = 1e-9
 """N: change of the contact forces at which the static start has settled."""
@@ -150,7 +155,8 @@ class CatenaryDynamics:
                                         nonlinear=None if linear and not watch_only else slack_droppers(model))
         self.stable_step = stable_step(self.system, scheme) if scheme in EXPLICIT else math.inf
         if time_step is None:
-            limit = min(exchange_step, STABILITY_MARGIN * self.stable_step)
+            limit = min(exchange_step, STABILITY_MARGIN * self.stable_step,
+                        NEWMARK_STEP if scheme == 'newmark' else math.inf)
             self.substeps = math.ceil(exchange_step / limit - 1e-9)
         elif not time_step > 0:
             raise StepError(f'catenary time step: got {time_step} s; expected a step > 0 s')
@@ -170,6 +176,7 @@ class CatenaryDynamics:
         """Start at rest in the static deflection under ``forces`` (N) at ``positions`` (m)."""
         load = self.model.contact_wire_operator(positions).T @ np.asarray(forces, dtype=float)
         self.stepper.start(self._statics.solve(load)[0][:, 0], np.zeros(self.model.n_dofs), load)
+        self._held = np.array(forces, dtype=float)
 
     def start_in_equilibrium(self, positions: Array, static_force: Callable[[Array], Array]) -> Array:
         """Start at rest in static equilibrium with pantographs at ``positions`` (m) whose static contact
@@ -214,12 +221,16 @@ class CatenaryDynamics:
     def advance(self, positions: Array, forces: Array) -> None:
         """One exchange step: the contact forces (N) held while the points move on from ``positions`` (m).
 
-        In each sub-step the force acts at the point's position at the middle of the sub-step (midpoint
-        rule), which keeps the moving load second order in the time step.
+        In each sub-step the force acts where the point is at the time the scheme samples it (the middle of
+        the sub-step; for central differences its start, the centre of what a leapfrog step stands for), and
+        is the held force as the scheme needs it (Stepper.held): both keep the moving, held load second order
+        in the time step.
         """
-        travelled = self.speed * (np.arange(self.substeps) + 0.5) * self.time_step
+        stepper = self.stepper
+        travelled = self.speed * (np.arange(self.substeps) + stepper.load_time) * self.time_step
         dofs, weights = self.points.spread(positions[None, :] + travelled[:, None])
-        self.stepper.advance_loaded(dofs, weights, forces)
+        stepper.advance_loaded(dofs, weights, stepper.held(self._held, forces, self.substeps))
+        self._held = np.array(forces, dtype=float)
 
     def contact_wire_displacement(self, nodes: IntArray) -> Array:
         """Current vertical displacement (m) of contact-wire nodes from the design geometry."""

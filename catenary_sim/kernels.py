@@ -101,7 +101,7 @@ def explicit_substeps(scheme, dt, offsets, band, left_rows, left_cols, left_valu
 
     K as a BandedMatrix (N/m); β (s); ``alpha_mass`` α·m and ``inverse_mass`` 1/m per DOF; the tension-only
     springs (upper, lower DOFs, k N/m, P N, c N·s/m; none: empty arrays); ``point_dofs``/``point_weights``
-    (sub-steps × points × weights): where and how each point's force ``forces`` (N) acts in each sub-step.
+    (sub-steps × points × weights): where and how each point's force ``forces[s, p]`` (N) acts in sub-step s.
     ``work``, ``net`` and ``load`` are scratch vectors of the DOFs' size, ``load`` all zero on entry and on
     exit.
     """
@@ -111,7 +111,7 @@ def explicit_substeps(scheme, dt, offsets, band, left_rows, left_cols, left_valu
     for s in range(substeps):
         for p in range(points):
             for w in range(width):
-                load[point_dofs[s, p, w]] += point_weights[s, p, w] * forces[p]
+                load[point_dofs[s, p, w]] += point_weights[s, p, w] * forces[s, p]
         for i in range(n):
             work[i] = v[i] * beta + u[i]
         _product(offsets, band, left_rows, left_cols, left_values, right_rows, right_cols, right_values, work,

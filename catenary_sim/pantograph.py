@@ -113,6 +113,8 @@ class PantographDynamics:
         self.reference_height = working_height(config, self.static_uplift, contact)
         """m, wire frame: the head's height at z = 0."""
         self._started = False
+        self._held = np.zeros(1)
+        """N: the head force F0 − P held over the last exchange step."""
         self.exchange_step = exchange_step
         system = pantograph_system(config)
         limit = stable_step(system, scheme) if scheme != 'newmark' else math.inf
@@ -138,6 +140,7 @@ class PantographDynamics:
             z, force = static_equilibrium(self.config, self.static_uplift, self.contact, wire_height)
             self._head_force[HEAD] = self.static_uplift - force
             self.stepper.start(z, np.zeros(len(z)), self._head_force)
+            self._held = np.array([self._head_force[HEAD]])
             self._started = True
         if self.contact == 'penalty':
             force = self.config.contact_stiffness * max(0.0, self.head_height - wire_height)
@@ -160,7 +163,10 @@ class PantographDynamics:
         return max(force, 0.0)
 
     def advance(self, force: float) -> None:
-        """Advance one exchange step with the contact force ``force`` (N) held."""
-        self._head_force[HEAD] = self.static_uplift - force
-        for _ in range(self.substeps):
+        """Advance one exchange step with the contact force ``force`` (N) held (as the scheme needs a held
+        force: Stepper.held)."""
+        head_force = np.array([self.static_uplift - force])
+        for step_force in self.stepper.held(self._held, head_force, self.substeps)[:, 0]:
+            self._head_force[HEAD] = step_force
             self.stepper.advance(self._head_force)
+        self._held = head_force

@@ -206,16 +206,26 @@ class Stepper:
         raise NotImplementedError
 
     def advance_loaded(self, point_dofs: IntArray, point_weights: Array, forces: Array) -> None:
-        """``len(point_dofs)`` steps under point forces ``forces`` (N, one per point), spread in step s onto
+        """``len(point_dofs)`` steps under point forces: in step s the force ``forces[s, p]`` (N) spread onto
         the DOFs ``point_dofs[s, p]`` with the weights ``point_weights[s, p]`` (steps × points × weights).
 
         The reference: one ``advance`` per step on the force vector those make."""
         load = np.zeros(self.system.size)
-        for dofs, weights in zip(point_dofs, point_weights):
-            for point, force in enumerate(forces):
+        for dofs, weights, step_forces in zip(point_dofs, point_weights, forces):
+            for point, force in enumerate(step_forces):
                 np.add.at(load, dofs[point], weights[point] * force)
             self.advance(load)
             load[dofs.ravel()] = 0.0
+
+    def held(self, previous: Array, current: Array, steps: int) -> Array:
+        """The forces (N, steps × points) to pass for ``steps`` steps over which ``current`` is held, after
+        ``previous`` was held up to their start. A step's force stands for [t_n, t_n+1] here (held as it is);
+        the leapfrog's for [t_n − Δt/2, t_n + Δt/2], so there the first step takes the mean of both
+        (CentralDifference)."""
+        return np.broadcast_to(np.asarray(current, dtype=float), (steps, len(current)))
+
+    load_time = 0.5
+    """Where in a step (fraction of Δt) a moving load's position is taken: the middle of [t_n, t_n+1]."""
 
     def displacement(self, dofs: IntArray) -> Array:
         """Current displacements (m) of the given DOFs."""
@@ -289,7 +299,7 @@ class ExplicitStepper(Stepper):
             return
         s = self.state
         explicit_substeps(SCHEME_CODES[self.name], self.dt, *self._kernel_system, point_dofs, point_weights,
-                          np.asarray(forces, dtype=float), s.u, s.v, s.a, *self._kernel_scratch)
+                          np.ascontiguousarray(forces, dtype=float), s.u, s.v, s.a, *self._kernel_scratch)
         s.step += len(point_dofs)
 
     def _add_mass_damping(self, v: Array, net: Array) -> None:
@@ -311,6 +321,17 @@ class CentralDifference(ExplicitStepper):
     """
 
     name = 'central-difference'
+    load_time = 0.0
+    """A step's force stands for [t_n − Δt/2, t_n + Δt/2]: a moving load's position is taken at t_n."""
+
+    def held(self, previous: Array, current: Array, steps: int) -> Array:
+        """A force held from t_k on is, over the first step's [t_k − Δt/2, t_k + Δt/2], half the one held
+        before and half the new one: their mean there makes the impulse exact, so a force held over several
+        steps is integrated to second order (the plain sample would act Δt/2 early: a first-order lead, 0.5 ms
+        at one step per 1 ms exchange, that moved PantoCat's σ by 1.2 %)."""
+        forces = np.repeat(np.asarray(current, dtype=float)[None, :], steps, axis=0)
+        forces[0] = 0.5 * (np.asarray(previous, dtype=float) + forces[0])
+        return forces
 
     def advance(self, force: Array) -> None:
         s, dt = self.state, self.dt
