@@ -160,3 +160,33 @@ def test_newmark_solves_slack_droppers_exactly(scenarios):
     effective = system.mass + dt / 2 * damping_matrix + c * system.stiffness
     residual = effective @ a - (load - system.stiffness @ u_predicted - damping_matrix @ v_predicted + g)
     assert np.abs(residual).max() < 1e-9 * np.abs(load).max()
+
+
+@pytest.mark.parametrize('scheme, substeps', [('central-difference', 1), ('central-difference', 4),
+                                              ('newmark', 1)])
+def test_a_held_force_is_integrated_to_second_order(scheme, substeps):
+    # A 5 Hz oscillator under a force held over each exchange step Δ (a sampled 3 Hz sine), sub-stepped as a
+    # pantograph or the catenary is, against the exact response to that piecewise-constant force (the
+    # matrix exponential of each held interval). The error must fall by 4 per halving of Δ (second order;
+    # ratios asserted > 3.5). Central differences sampling the held force at each step's start, as they did
+    # before the held force was averaged at its changes, fall by 2 only (first order: the force acts Δt/2
+    # early).
+    from scipy.linalg import expm
+    omega, duration = 2 * np.pi * 5.0, 1.0
+    system = SecondOrderSystem(sp.csr_matrix([[1.0]]), sp.csr_matrix([[omega**2]]))
+    errors = []
+    for exchange in (4e-3, 2e-3, 1e-3):
+        stepper = make_stepper(scheme, system, exchange / substeps)
+        stepper.start(np.zeros(1), np.zeros(1), np.zeros(1))
+        exact, previous = np.zeros(2), np.zeros(1)
+        transition = expm(np.array([[0.0, 1.0, 0.0], [-omega**2, 0.0, 1.0], [0.0, 0.0, 0.0]]) * exchange)
+        worst = 0.0
+        for k in range(round(duration / exchange)):
+            force = np.array([np.sin(2 * np.pi * 3.0 * k * exchange)])
+            for step_force in stepper.held(previous, force, substeps):
+                stepper.advance(step_force)
+            previous = force
+            exact = transition[:2, :2] @ exact + transition[:2, 2] * force[0]
+            worst = max(worst, abs(stepper.state.u[0] - exact[0]))
+        errors.append(worst)
+    assert errors[0] / errors[1] > 3.5 and errors[1] / errors[2] > 3.5
