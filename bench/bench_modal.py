@@ -42,8 +42,10 @@ def main() -> None:
             scenario = dataclasses.replace(scenario, line=dataclasses.replace(
                 scenario.line, spans=spans, analysis_spans=(central, central)))
         label = f'{name} ({scenario.line.spans} spans)'
-        runs = [('central-difference', RunSettings.from_scenario(scenario))]
-        runs += [(f'modal, f_max {f:g} Hz', RunSettings.from_scenario(scenario, stepper='modal', modal_fmax=f))
+        # an offline study: a modal model that cannot slacken its droppers may exceed a rig's force limit
+        runs = [('central-difference', RunSettings.from_scenario(scenario, safety_limits=False))]
+        runs += [(f'modal, f_max {f:g} Hz', RunSettings.from_scenario(scenario, stepper='modal', modal_fmax=f,
+                                                                      safety_limits=False))
                  for f in FMAX]
         for stepper, settings in runs:
             r = measure(scenario, settings)
