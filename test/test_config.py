@@ -172,3 +172,12 @@ def test_rotary_inertia_scaling_needs_lumped_beams():
                              'beam and mass_matrix: lumped (expected 1 here)']
     data['model']['rotary_inertia_scale'] = 0.5
     assert _errors(data) == ['model.rotary_inertia_scale: got 0.5; a factor must be ≥ 1']
+
+
+def test_the_train_start_is_read_in_si():
+    data = _base()
+    assert parse_scenario(yaml.safe_dump(data)).train.start == 0.0       # default: the first support
+    data['train']['start'] = '0.03 km'
+    assert parse_scenario(yaml.safe_dump(data)).train.start == pytest.approx(30.0, rel=1e-12)
+    data['train']['start'] = '-5 m'
+    assert _errors(data) == ["train.start: got '-5 m'; a length must be ≥ 0 m"]

@@ -161,3 +161,13 @@ def test_run_command_reports_bad_settings_in_a_line(tmp_path, capsys, arguments,
     assert main(['run', 'seed_tgv', '--out', str(tmp_path / 'x'), *arguments]) == 2
     error = capsys.readouterr().err
     assert message in error and 'Traceback' not in error
+
+
+def test_the_start_is_a_command_line_option_and_reported(tmp_path):
+    # --start moves the last pantograph's start; summary.json reports it with the run-in it leaves before
+    # the analysis window (seed_tgv: span 3 starts at 126 m) and the static start force.
+    assert main(['run', 'seed_tgv', '--start', '21', '--out', str(tmp_path / 'bag')]) == 0
+    summary = json.loads((tmp_path / 'bag' / 'summary.json').read_text())
+    assert summary['start_m'] == 21.0 and summary['run_in_m'] == [105.0]
+    assert summary['run_in_spans'] == [pytest.approx(105.0 / 63.0, rel=1e-12)]
+    assert summary['static_start_forces_N'][0] == pytest.approx(5.5 * 9.80665, rel=1e-9)  # no roof spring
