@@ -128,7 +128,10 @@ def test_a_killed_pantograph_stops_the_catenary_with_a_named_fault(tmp_path, tra
     peers[0].send_signal(signal.SIGKILL)
     killed_at = time.monotonic()
     _, error = catenary.communicate(timeout=60)
-    assert time.monotonic() - killed_at < 2 + 3  # within its 2 s timeout, plus shutdown
+    # within its 2 s timeout, plus closing the bag, the summary and the process's exit (DDS teardown and the
+    # interpreter with numba loaded): 4.85 s in all with 0.2.0 and 5.1-5.3 s with 0.3.0, measured on an
+    # idle 2-core machine, so 2 + 5 s (what bounds it under load is issue 14's)
+    assert time.monotonic() - killed_at < 2 + 5
     assert catenary.returncode == 3 and 'safe hold: pantograph_0 silent for 2 s at step' in error
     summary = json.loads((tmp_path / 'killed' / 'summary.json').read_text())
     assert summary['complete'] is False
@@ -239,14 +242,15 @@ def test_play_gives_back_the_recorded_messages_with_their_timing(scenarios, tmp_
     # scheduling; the recorded run spans about 0.25 s).
     from rosbags.highlevel import AnyReader
     scenario = scenarios['seed_tgv']
-    bag = run_in_process(scenario, RunSettings.from_scenario(scenario, end=80.0), tmp_path / 'bag').directory
+    bag = run_in_process(scenario, RunSettings.from_scenario(scenario, start=63.0, end=80.0), tmp_path / 'bag').directory
     topics = ['/pantograph_0/uplift', '/pantograph_0/contact_force']
     types = {topics[0]: m.UPLIFT, topics[1]: m.CONTACT_FORCE}
     receiver = DdsTransport(domain_id=BASE + 5)
     received = []
     for topic in topics:
-        receiver.subscribe(topic, types[topic],
-                           lambda message, topic=topic: received.append((topic, message, time.perf_counter())))
+        receiver.subscribe(topic, types[topic],   # a reader that keeps all: ROS's depth 10 drops when behind
+                           lambda message, topic=topic: received.append((topic, message, time.perf_counter())),
+                           lossless=True)
     player = subprocess.Popen([sys.executable, '-m', 'catenary_sim', 'play', str(bag), '--topics', *topics,
                                '--domain', str(BASE + 5), '--wait', '20'], stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True)

@@ -44,7 +44,8 @@ def run(args: argparse.Namespace) -> int:
         if not connections:
             raise SystemExit(f'catenary-sim play: none of {args.topics} in {args.bag}; it has: '
                              f'{", ".join(sorted({c.topic for c in reader.connections}))}')
-        publishers = {c.topic: transport.publisher(c.topic, c.msgtype) for c in connections}
+        # KEEP_ALL writers: a reader that falls behind makes the player wait instead of losing messages
+        publishers = {c.topic: transport.publisher(c.topic, c.msgtype, lossless=True) for c in connections}
         if args.wait:
             transport.wait_for(lambda: all(transport.matched(topic) for topic in publishers), args.wait,
                                'not every topic has a subscriber')

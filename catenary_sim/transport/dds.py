@@ -151,10 +151,11 @@ class DdsTransport:
         """The type conversions alone, without a participant (no network traffic)."""
         return DdsTypes()
 
-    def _qos(self, msgtype: str) -> Qos:
+    def _qos(self, msgtype: str, lossless: bool = False) -> Qos:
         typehash = m.typestore().hash_rihs01(msgtype)
+        history = Policy.History.KeepAll if lossless else Policy.History.KeepLast(DEPTH)
         return Qos(Policy.Reliability.Reliable(duration(seconds=1)), Policy.Durability.Volatile,
-                   Policy.History.KeepLast(DEPTH), Policy.Userdata(f'typehash={typehash};'.encode()))
+                   history, Policy.Userdata(f'typehash={typehash};'.encode()))
 
     def _topic(self, topic: str, msgtype: str) -> Topic:
         if topic not in self._topics:
@@ -162,13 +163,13 @@ class DdsTransport:
                                         qos=self._qos(msgtype))
         return self._topics[topic]
 
-    def publisher(self, topic: str, msgtype: str) -> Publish:
-        writer = DataWriter(self.participant, self._topic(topic, msgtype), qos=self._qos(msgtype))
+    def publisher(self, topic: str, msgtype: str, lossless: bool = False) -> Publish:
+        writer = DataWriter(self.participant, self._topic(topic, msgtype), qos=self._qos(msgtype, lossless))
         self._writers[topic] = writer
         return lambda message: writer.write(self.types.to_dds(message, msgtype))
 
-    def subscribe(self, topic: str, msgtype: str, callback: Callback) -> None:
-        reader = DataReader(self.participant, self._topic(topic, msgtype), qos=self._qos(msgtype))
+    def subscribe(self, topic: str, msgtype: str, callback: Callback, lossless: bool = False) -> None:
+        reader = DataReader(self.participant, self._topic(topic, msgtype), qos=self._qos(msgtype, lossless))
         self._waitset.attach(ReadCondition(reader, SampleState.Any | ViewState.Any | InstanceState.Any))
         self._readers.append((reader, msgtype, callback))
 

@@ -20,11 +20,12 @@ class InProcessTransport:
         if known != msgtype:
             raise ValueError(f'topic {topic!r} carries {known}; cannot also carry {msgtype}')
 
-    def publisher(self, topic: str, msgtype: str) -> Publish:
+    def publisher(self, topic: str, msgtype: str, lossless: bool = False) -> Publish:
+        """In one process every message is delivered: ``lossless`` changes nothing."""
         self._check_type(topic, msgtype)
         return lambda message: self._queue.append((topic, message))
 
-    def subscribe(self, topic: str, msgtype: str, callback: Callback) -> None:
+    def subscribe(self, topic: str, msgtype: str, callback: Callback, lossless: bool = False) -> None:
         self._check_type(topic, msgtype)
         self._subscribers[topic].append(callback)
 

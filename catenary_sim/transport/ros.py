@@ -39,6 +39,8 @@ class RclpyTransport:
                                       automatically_declare_parameters_from_overrides=True)
         self._qos = QoSProfile(depth=DEPTH, reliability=ReliabilityPolicy.RELIABLE,
                                durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+        self._lossless_qos = QoSProfile(depth=DEPTH, reliability=ReliabilityPolicy.RELIABLE,
+                                        durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_ALL)
         self._publishers: dict[str, Any] = {}
         self._subscriptions: list[Any] = []
         self._delivered = 0
@@ -48,21 +50,22 @@ class RclpyTransport:
         return {name: parameter.value for name, parameter in self.node.get_parameters_by_prefix('').items()
                 if name not in ROS_BUILTIN_PARAMETERS and not name.startswith('qos_overrides.')}
 
-    def publisher(self, topic: str, msgtype: str) -> Publish:
-        publisher = self.node.create_publisher(ros_class(msgtype), topic, self._qos)
+    def publisher(self, topic: str, msgtype: str, lossless: bool = False) -> Publish:
+        publisher = self.node.create_publisher(ros_class(msgtype), topic,
+                                               self._lossless_qos if lossless else self._qos)
         self._publishers[topic] = publisher
         store = m.typestore()
         return lambda message: publisher.publish(bytes(store.serialize_cdr(message, msgtype)))
 
-    def subscribe(self, topic: str, msgtype: str, callback: Callback) -> None:
+    def subscribe(self, topic: str, msgtype: str, callback: Callback, lossless: bool = False) -> None:
         store = m.typestore()
 
         def deliver(raw: bytes) -> None:
             self._delivered += 1
             callback(store.deserialize_cdr(raw, msgtype))
 
-        self._subscriptions.append(self.node.create_subscription(ros_class(msgtype), topic, deliver, self._qos,
-                                                                 raw=True))
+        self._subscriptions.append(self.node.create_subscription(
+            ros_class(msgtype), topic, deliver, self._lossless_qos if lossless else self._qos, raw=True))
 
     def matched(self, topic: str) -> int:
         return self._publishers[topic].get_subscription_count()
