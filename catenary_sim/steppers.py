@@ -328,7 +328,7 @@ class CentralDifference(ExplicitStepper):
         """A force held from t_k on is, over the first step's [t_k − Δt/2, t_k + Δt/2], half the one held
         before and half the new one: their mean there makes the impulse exact, so a force held over several
         steps is integrated to second order (the plain sample would act Δt/2 early: a first-order lead, 0.5 ms
-        at one step per 1 ms exchange, that moved PantoCat's σ by 1.2 %)."""
+        at one step per 1 ms exchange, that lowered σ by 1.1 % on PantoCat and the EN case)."""
         forces = np.repeat(np.asarray(current, dtype=float)[None, :], steps, axis=0)
         forces[0] = 0.5 * (np.asarray(previous, dtype=float) + forces[0])
         return forces
