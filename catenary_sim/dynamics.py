@@ -171,6 +171,9 @@ class CatenaryDynamics:
         self.stepper = make_stepper(scheme, self.system, self.time_step,
                                     modes=None if modes is None else (modes.omega, modes.shapes), compiled=compiled)
         self.points = ContactPoints(model)
+        self._travelled = (self.speed * (np.arange(self.substeps) + self.stepper.load_time)
+                           * self.time_step)[:, None]
+        """m: how far a contact point has moved, in each sub-step of an exchange step, where it is loaded."""
 
     def start(self, positions: Array, forces: Array) -> None:
         """Start at rest in the static deflection under ``forces`` (N) at ``positions`` (m)."""
@@ -226,10 +229,8 @@ class CatenaryDynamics:
         is the held force as the scheme needs it (Stepper.held): both keep the moving, held load second order
         in the time step.
         """
-        stepper = self.stepper
-        travelled = self.speed * (np.arange(self.substeps) + stepper.load_time) * self.time_step
-        dofs, weights = self.points.spread(positions[None, :] + travelled[:, None])
-        stepper.advance_loaded(dofs, weights, stepper.held(self._held, forces, self.substeps))
+        dofs, weights = self.points.spread(positions[None, :] + self._travelled)
+        self.stepper.advance_loaded(dofs, weights, self.stepper.held(self._held, forces, self.substeps))
         self._held = np.array(forces, dtype=float)
 
     def contact_wire_displacement(self, nodes: IntArray) -> Array:

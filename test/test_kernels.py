@@ -24,6 +24,8 @@ def test_banded_product_equals_scipy_s(models, name):
 
 
 def test_banded_matrix_holds_any_sparse_matrix():
+    # A random pattern with no band to speak of: nearly every entry lands outside the band and is summed in
+    # row order too, so the product is scipy's up to round-off (1e-13, about 500 ulp for rows of ~16 terms).
     matrix = sp.random(300, 300, density=0.05, random_state=2, format='csr') + sp.eye(300)
     banded = BandedMatrix.from_sparse(matrix)
     x = np.random.default_rng(3).standard_normal(300)
