@@ -2,10 +2,11 @@
 
 Each case is a whole recorded run (central differences, the stable step of its mesh) in its own process; the
 table gives Fm, σ, max, min and the uplift at the supports, each against the finest mesh, and marks the
-coarsest mesh whose σ is within 0.5 % and max and min within 1 % of it (the shipped default's rule).
+coarsest mesh whose σ is within 0.5 % and max and min within 1 % of it (the shipped default's rule). An offline
+study: the scenario's safety limits are off.
 
     python bench/mesh_convergence.py [--scenarios pantocat ...] [--lengths 1 0.5 0.25 0.125] [--workers 2]
-    python bench/mesh_convergence.py --set model.rotary_inertia_scale=0.25    # any scenario field, for all
+    python bench/mesh_convergence.py --set model.rotary_inertia_scale=4    # any scenario field, for all
 """
 from __future__ import annotations
 
@@ -32,7 +33,8 @@ def one(name: str, length: float, values: dict) -> dict:
     scenario = with_values(load_scenario(name), {**values, 'model.element_length': f'{length} m'},
                            f'{length} m elements')
     with tempfile.TemporaryDirectory() as folder:
-        summary = run_in_process(scenario, RunSettings.from_scenario(scenario), Path(folder) / 'bag').summary
+        summary = run_in_process(scenario, RunSettings.from_scenario(scenario, safety_limits=False),
+                                 Path(folder) / 'bag').summary
     return {'scenario': name, 'length': length, 'dofs': summary['dofs'],
             'time_step_s': summary['catenary_time_step_s'], 'wall_s': summary['wall_s'],
             **{k: summary['pantographs'][0][k] for k in STATISTICS}}
@@ -43,7 +45,7 @@ def main() -> None:
     parser.add_argument('--scenarios', nargs='+', default=['seed_tgv', 'pantocat', 'en50318_2002_like'])
     parser.add_argument('--lengths', nargs='+', type=float, default=[1.0, 0.5, 0.25, 0.125])
     parser.add_argument('--set', action='append', default=[], metavar='PATH=VALUE',
-                        help='a scenario field for every run, e.g. model.rotary_inertia_scale=0.25')
+                        help='a scenario field for every run, e.g. model.rotary_inertia_scale=4')
     parser.add_argument('--workers', type=int, default=2)
     parser.add_argument('--one', help=argparse.SUPPRESS)
     args = parser.parse_args()
