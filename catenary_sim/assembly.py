@@ -7,7 +7,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from catenary_sim.config import Scenario
-from catenary_sim.elements import WireElement
+from catenary_sim.elements import WireElement, shape_functions
 from catenary_sim.mesh import CONTACT, MESSENGER, Array, DofNumbering, IntArray, Mesh
 from catenary_sim.units import STANDARD_GRAVITY
 
@@ -57,7 +57,7 @@ def interpolation_matrix(element: WireElement, x: Array, points: Array, offset: 
     k = element.dofs_per_node
     cols = offset + k * element_index[:, None] + np.arange(2 * k)[None, :]
     rows = np.repeat(np.arange(len(points)), 2 * k)
-    return sp.csr_matrix((element.shape(xi, length).ravel(), (rows, cols.ravel())), shape=(len(points), size))
+    return sp.csr_matrix((shape_functions(element, xi, length)[0].ravel(), (rows, cols.ravel())), shape=(len(points), size))
 
 
 @dataclass(frozen=True)

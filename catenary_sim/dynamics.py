@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from catenary_sim.kernels import interpolate_wire
 from catenary_sim.mesh import CONTACT, Array, IntArray
 from catenary_sim.modal import Modes, compute_modes
 from catenary_sim.model import CatenaryModel
@@ -89,7 +90,7 @@ class ContactPoints:
         self.model = model
         k = model.element.dofs_per_node
         self._x = model.mesh.x
-        self._local = model.dofs(CONTACT, 0) + np.arange(2 * k)
+        self._local = (model.dofs(CONTACT, 0) + np.arange(2 * k)).astype(np.int64)
         self._k = k
         self.reduced_of_full = self.reduced_index(model)
         self._design = model.form.heights
@@ -97,7 +98,7 @@ class ContactPoints:
     @staticmethod
     def reduced_index(model: CatenaryModel) -> IntArray:
         """For each full DOF its reduced DOF (T has one 1 per row), or −1 where the DOF is fixed."""
-        reduced = np.full(model.dofs.size, -1)
+        reduced = np.full(model.dofs.size, -1, dtype=np.int64)
         rows, cols = model.transform.nonzero()
         reduced[rows] = cols
         return reduced
@@ -105,35 +106,25 @@ class ContactPoints:
     def spread(self, positions: Array) -> tuple[IntArray, Array]:
         """For points at ``positions`` (m, any shape): reduced DOFs and weights (shape + (2k,)) that spread a
         force at each onto the DOFs; a fixed DOF gets weight 0 (on DOF 0)."""
-        xi, length, _, reduced = self._locate(np.ravel(positions))
-        shape = self.model.element.shape(xi, length)
-        shape[reduced < 0] = 0.0
-        trailing = np.shape(positions) + (reduced.shape[1],)
-        return np.maximum(reduced, 0).reshape(trailing), shape.reshape(trailing)
+        points = self.interpolate(positions)
+        trailing = np.shape(positions) + (points.dofs.shape[1],)
+        return points.dofs.reshape(trailing), points.shape.reshape(trailing)
 
     def interpolate(self, positions: Array) -> WirePoints:
-        """The interpolation of the contact wire at ``positions`` (m), with its derivative along the line."""
-        xi, length, full, reduced = self._locate(np.ravel(positions))
-        shape = self.model.element.shape(xi, length)
-        slope = self.model.element.slope(xi, length)
-        design = self._design[full]
-        heights, slopes = np.einsum('ij,ij->i', shape, design), np.einsum('ij,ij->i', slope, design)
-        fixed = reduced < 0
-        shape[fixed] = slope[fixed] = 0.0
-        return WirePoints(np.maximum(reduced, 0), shape, slope, heights, slopes)
-
-    def _locate(self, positions: Array) -> tuple[Array, Array, IntArray, IntArray]:
-        """For the element holding each position (m): local coordinates, lengths (m), full DOFs and their
-        reduced ones (−1 where fixed), one row per position."""
+        """The interpolation of the contact wire at ``positions`` (m), with its derivative along the line
+        (one compiled pass: catenary_sim.kernels.interpolate_wire)."""
+        flat = np.ascontiguousarray(np.ravel(positions), dtype=float)
         x = self._x
-        outside = (positions < x[0]) | (positions > x[-1]) | np.isnan(positions)
-        if outside.any():
-            raise ValueError(f'contact point: got x = {positions[outside][0]:g} m; it must lie on the line, '
+        if flat.size and not (flat.min() >= x[0] and flat.max() <= x[-1]):     # also refuses NaN
+            outside = flat[~((flat >= x[0]) & (flat <= x[-1]))]
+            raise ValueError(f'contact point: got x = {outside[0]:g} m; it must lie on the line, '
                              f'{x[0]:g} m ≤ x ≤ {x[-1]:g} m')
-        element = np.minimum(np.searchsorted(x, positions, side='right') - 1, len(x) - 2)
-        length = x[element + 1] - x[element]
-        full = self._local[None, :] + self._k * element[:, None]
-        return (positions - x[element]) / length, length, full, self.reduced_of_full[full]
+        count, width = len(flat), len(self._local)
+        points = WirePoints(np.empty((count, width), dtype=np.int64), np.empty((count, width)),
+                            np.empty((count, width)), np.empty(count), np.empty(count))
+        interpolate_wire(self.model.element.kind, x, self._local, self._k, self.reduced_of_full, self._design,
+                         flat, points.dofs, points.shape, points.slope, points.design_height, points.design_slope)
+        return points
 
 
 class CatenaryDynamics:

@@ -1,9 +1,10 @@
 """Finite elements of a wire moving vertically: a tensioned string and a tensioned Euler-Bernoulli beam.
 
 Each element type gives, for arrays of element lengths l (m), its element matrices stacked along the first
-axis, its work-equivalent load for a uniform line load q (N/m), and its shape functions. The shape functions
-serve both ways: to read the wire's height at a point and to spread a point force onto the nodes, so the two
-are consistent (virtual work) by construction.
+axis and its work-equivalent load for a uniform line load q (N/m). Its shape functions (``shape_functions``)
+are compiled in catenary_sim.kernels, where the moving contact points use them too. They serve both ways:
+to read the wire's height at a point and to spread a point force onto the nodes, so the two are consistent
+(virtual work) by construction.
 """
 from __future__ import annotations
 
@@ -12,6 +13,8 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from catenary_sim.kernels import BEAM, STRING, element_functions
+
 Array = NDArray[np.float64]
 
 
@@ -19,6 +22,8 @@ class WireElement(Protocol):
     """What the assembly needs from an element type."""
 
     dofs_per_node: int
+    kind: int
+    """The element's code in catenary_sim.kernels (its shape functions are compiled there, for both uses)."""
 
     def stiffness(self, tension: float, bending_stiffness: float, length: Array) -> Array:
         """Element stiffness matrices (n, k, k) in N/m (and N, N·m for rotational terms)."""
@@ -29,11 +34,13 @@ class WireElement(Protocol):
     def load(self, line_load: float, length: Array) -> Array:
         """Work-equivalent nodal loads (n, k) of a uniform line load (N/m, upward positive)."""
 
-    def shape(self, xi: Array, length: Array) -> Array:
-        """Shape functions (n, k) at local coordinates xi in [0, 1] of elements of the given lengths."""
 
-    def slope(self, xi: Array, length: Array) -> Array:
-        """Their derivatives along the line (n, k), 1/m (and 1 for rotational DOFs)."""
+def shape_functions(element: WireElement, xi: Array, length: Array) -> tuple[Array, Array]:
+    """The element's shape functions (n, 2k) at local coordinates xi in [0, 1] of elements of the given
+    lengths (m), and their derivatives along the line (n, 2k; 1/m, and 1 for rotational DOFs)."""
+    xi, length = np.broadcast_arrays(np.asarray(xi, dtype=float).ravel(), np.asarray(length, dtype=float).ravel())
+    return element_functions(element.kind, np.ascontiguousarray(xi), np.ascontiguousarray(length),
+                             2 * element.dofs_per_node)
 
 
 class StringElement:
@@ -55,11 +62,7 @@ class StringElement:
     def load(self, line_load: float, length: Array) -> Array:
         return np.outer(line_load * length / 2, np.ones(2))
 
-    def shape(self, xi: Array, length: Array) -> Array:
-        return np.stack([1.0 - xi, xi], axis=1)
-
-    def slope(self, xi: Array, length: Array) -> Array:
-        return np.stack([-1.0 / length, 1.0 / length], axis=1)
+    kind = STRING
 
 
 class BeamElement:
@@ -95,17 +98,7 @@ class BeamElement:
         q, l = line_load, length
         return np.stack([q * l / 2, q * l**2 / 12, q * l / 2, -q * l**2 / 12], axis=1)
 
-    def shape(self, xi: Array, length: Array) -> Array:
-        return np.stack([1 - 3 * xi**2 + 2 * xi**3,
-                         length * (xi - 2 * xi**2 + xi**3),
-                         3 * xi**2 - 2 * xi**3,
-                         length * (xi**3 - xi**2)], axis=1)
-
-    def slope(self, xi: Array, length: Array) -> Array:
-        return np.stack([(6 * xi**2 - 6 * xi) / length,
-                         1 - 4 * xi + 3 * xi**2,
-                         (6 * xi - 6 * xi**2) / length,
-                         3 * xi**2 - 2 * xi], axis=1)
+    kind = BEAM
 
     @staticmethod
     def _rotation_scaling(length: Array) -> Array:

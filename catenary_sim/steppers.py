@@ -31,7 +31,7 @@ import scipy.sparse.linalg as spla
 from scipy.linalg import expm
 from numpy.typing import NDArray
 
-from catenary_sim.kernels import SCHEME_CODES, BandedMatrix, explicit_substeps
+from catenary_sim.kernels import HALF_WIDTH, SCHEME_CODES, BandedMatrix, explicit_substeps
 from catenary_sim.linalg import factorise_spd
 
 Array = NDArray[np.float64]
@@ -283,9 +283,11 @@ class ExplicitStepper(Stepper):
             else:
                 spring_arrays = (springs.upper.astype(np.int64), springs.lower.astype(np.int64),
                                  springs.stiffness, springs.preload, springs.damping)
-            self._kernel_system = (*BandedMatrix.from_sparse(self.system.stiffness).arrays(),
-                                   float(self.system.beta), self._alpha_mass, self._inverse_mass, *spring_arrays)
-            self._kernel_scratch = tuple(np.zeros(self.system.size) for _ in range(3))
+            stiffness = BandedMatrix.from_sparse(self.system.stiffness)
+            self._kernel_system = (*stiffness.arrays(), float(self.system.beta), self._alpha_mass,
+                                   self._inverse_mass, *spring_arrays)
+            self._kernel_scratch = (np.zeros((2, self.system.size + 2 * HALF_WIDTH)),
+                                    np.zeros((4, self.system.size)))
         if self.check_stability:
             limit = stable_step(self.system, self.name)
             if self.dt > limit:
@@ -298,8 +300,10 @@ class ExplicitStepper(Stepper):
             super().advance_loaded(point_dofs, point_weights, forces)
             return
         s = self.state
-        explicit_substeps(SCHEME_CODES[self.name], self.dt, *self._kernel_system, point_dofs, point_weights,
-                          np.ascontiguousarray(forces, dtype=float), s.u, s.v, s.a, *self._kernel_scratch)
+        row = (1, len(s.u))                     # the kernel's state is runs × DOFs: here one run
+        explicit_substeps(SCHEME_CODES[self.name], self.dt, *self._kernel_system, point_dofs[:, None],
+                          point_weights[:, None], np.ascontiguousarray(forces, dtype=float)[:, None],
+                          s.u.reshape(row), s.v.reshape(row), s.a.reshape(row), *self._kernel_scratch)
         s.step += len(point_dofs)
 
     def _add_mass_damping(self, v: Array, net: Array) -> None:

@@ -6,20 +6,25 @@ import pytest
 import scipy.sparse as sp
 
 from catenary_sim.dynamics import CatenaryDynamics
-from catenary_sim.kernels import BandedMatrix, _product
+from catenary_sim.kernels import BandedMatrix, banded_product
 from catenary_sim.steppers import EXPLICIT
 
 
 @pytest.mark.parametrize('name', ['seed_tgv', 'pantocat', 'en50318_2002_like'])
 def test_banded_product_equals_scipy_s(models, name):
-    # Summed in CSR's own order (left entries, the band's diagonals, right entries), the product is scipy's
-    # to the last bit: the band holds the wires, the entries outside it droppers and rigid ties.
+    # Summed in CSR's own order (entries left of the band, the band's diagonals, entries right of it), the
+    # product is scipy's to the last bit; the one exception is a row with two or more entries right of the
+    # band (seed_tgv: one), whose far entries are added as one sum: there one rounding, 1e-15 of the row.
     stiffness = models[name].stiffness
     banded = BandedMatrix.from_sparse(stiffness)
-    x = np.random.default_rng(1).standard_normal(stiffness.shape[0])
+    x = np.random.default_rng(1).standard_normal((3, stiffness.shape[0]))      # three runs at once
     out = np.empty_like(x)
-    _product(*banded.arrays(), x, out)
-    assert np.array_equal(out, stiffness @ x)
+    banded_product(*banded.arrays(), x, out)
+    expected = (stiffness @ x.T).T
+    rows_summed_apart = np.flatnonzero(np.bincount(banded.right[0], minlength=x.shape[1]) > 1)
+    exact = np.setdiff1d(np.arange(x.shape[1]), rows_summed_apart)
+    assert np.array_equal(out[:, exact], expected[:, exact])
+    assert np.abs(out - expected).max() <= 1e-15 * np.abs(expected).max()
     assert len(banded.left[0]) + len(banded.right[0]) + np.count_nonzero(banded.band) == stiffness.nnz
 
 
@@ -28,10 +33,10 @@ def test_banded_matrix_holds_any_sparse_matrix():
     # row order too, so the product is scipy's up to round-off (1e-13, about 500 ulp for rows of ~16 terms).
     matrix = sp.random(300, 300, density=0.05, random_state=2, format='csr') + sp.eye(300)
     banded = BandedMatrix.from_sparse(matrix)
-    x = np.random.default_rng(3).standard_normal(300)
+    x = np.random.default_rng(3).standard_normal((1, 300))
     out = np.empty_like(x)
-    _product(*banded.arrays(), x, out)
-    assert np.allclose(out, matrix @ x, rtol=1e-13, atol=1e-13)
+    banded_product(*banded.arrays(), x, out)
+    assert np.allclose(out, (matrix @ x.T).T, rtol=1e-13, atol=1e-13)
 
 
 @pytest.mark.parametrize('scheme', EXPLICIT)
