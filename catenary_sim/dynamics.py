@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from catenary_sim.kernels import interpolate_wire
+from catenary_sim.kernels import interpolate_wire, wire_motion
 from catenary_sim.mesh import CONTACT, Array, IntArray
 from catenary_sim.modal import Modes, compute_modes
 from catenary_sim.model import CatenaryModel
@@ -93,7 +93,8 @@ class ContactPoints:
         self._local = (model.dofs(CONTACT, 0) + np.arange(2 * k)).astype(np.int64)
         self._k = k
         self.reduced_of_full = self.reduced_index(model)
-        self._design = model.form.heights
+        self._wire = (model.element.kind, self._x, self._local, k, self.reduced_of_full, model.form.heights)
+        """The compiled interpolation's description of the contact wire."""
 
     @staticmethod
     def reduced_index(model: CatenaryModel) -> IntArray:
@@ -114,17 +115,14 @@ class ContactPoints:
         """The interpolation of the contact wire at ``positions`` (m), with its derivative along the line
         (one compiled pass: catenary_sim.kernels.interpolate_wire)."""
         flat = np.ascontiguousarray(np.ravel(positions), dtype=float)
-        x = self._x
-        if flat.size and not (flat.min() >= x[0] and flat.max() <= x[-1]):     # also refuses NaN
-            outside = flat[~((flat >= x[0]) & (flat <= x[-1]))]
-            raise ValueError(f'contact point: got x = {outside[0]:g} m; it must lie on the line, '
-                             f'{x[0]:g} m ≤ x ≤ {x[-1]:g} m')
-        count, width = len(flat), len(self._local)
-        points = WirePoints(np.empty((count, width), dtype=np.int64), np.empty((count, width)),
-                            np.empty((count, width)), np.empty(count), np.empty(count))
-        interpolate_wire(self.model.element.kind, x, self._local, self._k, self.reduced_of_full, self._design,
-                         flat, points.dofs, points.shape, points.slope, points.design_height, points.design_slope)
-        return points
+        *arrays, outside = interpolate_wire(*self._wire, flat)
+        self._refuse(flat, outside)
+        return WirePoints(*arrays)
+
+    def _refuse(self, positions: Array, outside: int) -> None:
+        if outside >= 0:
+            raise ValueError(f'contact point: got x = {positions[outside]:g} m; it must lie on the line, '
+                             f'{self._x[0]:g} m ≤ x ≤ {self._x[-1]:g} m')
 
 
 class CatenaryDynamics:
@@ -207,10 +205,9 @@ class CatenaryDynamics:
         (the total derivative d/dt w(x + V t, t), what a head on the wire, or an actuator standing in for
         it, moves at)."""
         points = self.points.interpolate(positions)
-        displacement = self.stepper.displacement(points.dofs)
-        slope = points.design_slope + np.einsum('ij,ij->i', points.slope, displacement)
-        rate = np.einsum('ij,ij->i', points.shape, self.stepper.velocity(points.dofs)) + self.speed * slope
-        return WireState(points.design_height + np.einsum('ij,ij->i', points.shape, displacement), rate)
+        return WireState(*wire_motion(points.shape, points.slope, points.design_height, points.design_slope,
+                                      self.stepper.displacement(points.dofs), self.stepper.velocity(points.dofs),
+                                      self.speed))
 
     def advance(self, positions: Array, forces: Array) -> None:
         """One exchange step: the contact forces (N) held while the points move on from ``positions`` (m).

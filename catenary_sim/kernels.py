@@ -95,11 +95,11 @@ def _banded_row(i, band, x, left, right):
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
-def _acceleration(i, band, w, left, right, load, correction, v, alpha_mass, inverse_mass):
-    """DOF i's acceleration M⁻¹ (f − (K w + αm v) + g) (m/s²), with w = u + βv, the load f and the springs'
-    correction g (N)."""
-    return (load[i] - (_banded_row(i, band, w, left, right) + v[i] * alpha_mass[i]) + correction[i]) \
-        * inverse_mass[i]
+def _acceleration(i, band, w, left, right, load, correction, damped, v, alpha_mass, inverse_mass):
+    """DOF i's acceleration M⁻¹ (f − ((K w + αm v) + C_d v) + g) (m/s²), with w = u + βv, the load f, the
+    discrete dampers' force C_d v (``damped``) and the springs' correction g (N)."""
+    return (load[i] - ((_banded_row(i, band, w, left, right) + v[i] * alpha_mass[i]) + damped[i])
+            + correction[i]) * inverse_mass[i]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -119,23 +119,25 @@ def banded_product(band, left_rows, left_columns, left_values, right_rows, right
 
 @numba.njit(cache=True, nogil=True)
 def explicit_substeps(scheme, dt, band, left_rows, left_columns, left_values, right_rows, right_columns,
-                      right_values, beta, alpha_mass, inverse_mass, upper, lower, spring_stiffness, spring_preload,
-                      spring_damping, point_dofs, point_weights, forces, u, v, a, work, scratch):
+                      right_values, beta, alpha_mass, inverse_mass, damper_pointers, damper_columns, damper_values,
+                      upper, lower, spring_stiffness, spring_preload, spring_damping, point_dofs, point_weights,
+                      forces, u, v, a, work, scratch):
     """Advance the runs' states (u, v, a) (m, m/s, m/s²; runs × DOFs) by ``point_dofs.shape[0]`` sub-steps
     of ``dt`` (s) of ``scheme``.
 
-    K as a BandedMatrix (N/m); β (s); ``alpha_mass`` α·m and ``inverse_mass`` 1/m per DOF; the tension-only
-    springs (upper, lower DOFs, k N/m, P N, c N·s/m; none: empty arrays; a DOF belongs to at most one);
-    ``point_dofs``/``point_weights`` (sub-steps × runs × points × weights): where and how each point's force
-    ``forces[s, r, p]`` (N) acts in sub-step s. Scratch: ``work`` (2 × DOFs + 2·HALF_WIDTH; its padding
-    zero) and ``scratch`` (4 × DOFs: the load, the springs' correction and the sums left and right of the
-    band; all zero on entry and on exit).
+    K as a BandedMatrix (N/m); β (s); ``alpha_mass`` α·m and ``inverse_mass`` 1/m per DOF; discrete dampers
+    C_d (N·s/m) as CSR arrays (pointers, columns, values; none: one zero pointer per row and one more); the
+    tension-only springs (upper, lower DOFs, k N/m, P N, c N·s/m; none: empty arrays; a DOF belongs to at
+    most one); ``point_dofs``/``point_weights`` (sub-steps × runs × points × weights): where and how each
+    point's force ``forces[s, r, p]`` (N) acts in sub-step s. Scratch: ``work`` (2 × DOFs + 2·HALF_WIDTH;
+    its padding zero) and ``scratch`` (5 × DOFs: the load, the springs' correction, the sums left and right
+    of the band and the dampers' force; the first four zero on entry and on exit).
     """
     substeps, runs, points, width = point_dofs.shape
     n = u.shape[1]
     pad = HALF_WIDTH
     half = 0.5 * dt
-    load, correction, left, right = scratch[0], scratch[1], scratch[2], scratch[3]
+    load, correction, left, right, damped = scratch[0], scratch[1], scratch[2], scratch[3], scratch[4]
     for r in range(runs):
         uu, vv, aa = u[r], v[r], a[r]
         for i in range(n):
@@ -154,11 +156,16 @@ def explicit_substeps(scheme, dt, band, left_rows, left_columns, left_values, ri
                     correction[bottom] = -force
             _outside(left_rows, left_columns, left_values, source, pad, left)
             _outside(right_rows, right_columns, right_values, source, pad, right)
+            for i in range(damper_pointers.shape[0] - 1 if damper_values.shape[0] else 0):
+                total = 0.0                             # C_d v, each row in CSR order
+                for e in range(damper_pointers[i], damper_pointers[i + 1]):
+                    total += damper_values[e] * vv[damper_columns[e]]
+                damped[i] = total
             # one pass over the DOFs: the acceleration, the scheme's update and the next w = u + βv
             if scheme == CENTRAL_DIFFERENCE:            # leapfrog: v̂_n → v_{n−1/2} → v_{n+1/2} → v̂_{n+1}
                 for i in range(n):
-                    acceleration = _acceleration(i, band, source, left, right, load, correction, vv, alpha_mass,
-                                                 inverse_mass)
+                    acceleration = _acceleration(i, band, source, left, right, load, correction, damped, vv,
+                                                 alpha_mass, inverse_mass)
                     velocity = vv[i] + aa[i] * -half
                     velocity = velocity + acceleration * dt
                     uu[i] = uu[i] + velocity * dt
@@ -167,16 +174,16 @@ def explicit_substeps(scheme, dt, band, left_rows, left_columns, left_values, ri
                     target[pad + i] = vv[i] * beta + uu[i]
             elif scheme == FORWARD_EULER:
                 for i in range(n):
-                    acceleration = _acceleration(i, band, source, left, right, load, correction, vv, alpha_mass,
-                                                 inverse_mass)
+                    acceleration = _acceleration(i, band, source, left, right, load, correction, damped, vv,
+                                                 alpha_mass, inverse_mass)
                     uu[i] = uu[i] + dt * vv[i]
                     vv[i] = vv[i] + dt * acceleration
                     aa[i] = acceleration
                     target[pad + i] = vv[i] * beta + uu[i]
             else:
                 for i in range(n):
-                    acceleration = _acceleration(i, band, source, left, right, load, correction, vv, alpha_mass,
-                                                 inverse_mass)
+                    acceleration = _acceleration(i, band, source, left, right, load, correction, damped, vv,
+                                                 alpha_mass, inverse_mass)
                     vv[i] = vv[i] + dt * acceleration
                     uu[i] = uu[i] + dt * vv[i]
                     aa[i] = acceleration
@@ -222,21 +229,24 @@ def element_functions(kind, xi, length, width):
 
 
 @numba.njit(cache=True, nogil=True)
-def interpolate_wire(kind, x, first_dofs, dofs_per_node, reduced_of_full, design, positions, dofs, shape, slope,
-                     design_height, design_slope):
-    """The wire's interpolation at ``positions`` (m, inside [x[0], x[-1]]): for each, the reduced DOFs of
-    its element (``first_dofs`` + k·element in the full numbering, mapped by ``reduced_of_full``; a fixed
-    DOF, −1 there, becomes DOF 0 with weight 0), the shape functions and their derivatives along the line
-    (1/m; 1 for rotations), and the design height (m) and slope interpolated from ``design`` (per full DOF).
-    """
+def interpolate_wire(kind, x, first_dofs, dofs_per_node, reduced_of_full, design, positions):
+    """The wire's interpolation at ``positions`` (m): for each, the reduced DOFs of its element
+    (``first_dofs`` + k·element in the full numbering, mapped by ``reduced_of_full``; a fixed DOF, −1 there,
+    becomes DOF 0 with weight 0), the shape functions and their derivatives along the line (1/m; 1 for
+    rotations), and the design height (m) and slope interpolated from ``design`` (per full DOF). Returns
+    those five and the index of the first position off the mesh [x[0], x[-1]] (or NaN), −1 if none is."""
+    count, width = positions.shape[0], first_dofs.shape[0]
+    dofs, shape, slope = np.zeros((count, width), np.int64), np.zeros((count, width)), np.zeros((count, width))
+    design_height, design_slope = np.zeros(count), np.zeros(count)
     last = x.shape[0] - 2
-    for j in range(positions.shape[0]):
+    for j in range(count):
+        if not (x[0] <= positions[j] <= x[-1]):
+            return dofs, shape, slope, design_height, design_slope, j
         element = min(np.searchsorted(x, positions[j], side='right') - 1, last)
         length = x[element + 1] - x[element]
-        xi = (positions[j] - x[element]) / length
-        _functions(kind, xi, length, shape[j], slope[j])
+        _functions(kind, (positions[j] - x[element]) / length, length, shape[j], slope[j])
         height, rise = 0.0, 0.0
-        for w in range(first_dofs.shape[0]):
+        for w in range(width):
             full = first_dofs[w] + dofs_per_node * element
             height += shape[j, w] * design[full]
             rise += slope[j, w] * design[full]
@@ -246,3 +256,22 @@ def interpolate_wire(kind, x, first_dofs, dofs_per_node, reduced_of_full, design
                 shape[j, w] = 0.0
                 slope[j, w] = 0.0
         design_height[j], design_slope[j] = height, rise
+    return dofs, shape, slope, design_height, design_slope, -1
+
+
+@numba.njit(cache=True, nogil=True)
+def wire_motion(shape, slope, design_height, design_slope, displacement, velocity, speed):
+    """The wire's height (m) at points interpolated by ``shape`` from the displacements (m) of their DOFs
+    (points × weights, as ``interpolate_wire`` gives them), and its rate (m/s) as the points move on at
+    ``speed`` (m/s): Σ N v + speed · (design slope + Σ N′ u)."""
+    count, width = shape.shape
+    height, rate = np.zeros(count), np.zeros(count)
+    for j in range(count):
+        displaced, moving, turned = 0.0, 0.0, 0.0
+        for w in range(width):
+            displaced += shape[j, w] * displacement[j, w]
+            moving += shape[j, w] * velocity[j, w]
+            turned += slope[j, w] * displacement[j, w]
+        height[j] = design_height[j] + displaced
+        rate[j] = moving + speed * (design_slope[j] + turned)
+    return height, rate

@@ -123,6 +123,9 @@ class PantographDynamics:
         self.stepper: Stepper = make_stepper(scheme, system, exchange_step / self.substeps,
                                              check_stability=scheme != 'euler')
         self._head_force = np.zeros(system.size)
+        self._head_dofs = np.full((self.substeps, 1, 1), HEAD)
+        self._head_weights = np.ones((self.substeps, 1, 1))
+        """The head force as a point load on the head DOF, every sub-step (Stepper.advance_loaded)."""
         self._in_contact = True
         self._wire_velocity: float | None = None
 
@@ -166,7 +169,6 @@ class PantographDynamics:
         """Advance one exchange step with the contact force ``force`` (N) held (as the scheme needs a held
         force: Stepper.held)."""
         head_force = np.array([self.static_uplift - force])
-        for step_force in self.stepper.held(self._held, head_force, self.substeps)[:, 0]:
-            self._head_force[HEAD] = step_force
-            self.stepper.advance(self._head_force)
+        self.stepper.advance_loaded(self._head_dofs, self._head_weights,
+                                    self.stepper.held(self._held, head_force, self.substeps))
         self._held = head_force

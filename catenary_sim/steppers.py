@@ -262,9 +262,9 @@ class Stepper:
 class ExplicitStepper(Stepper):
     """Shared part of the explicit schemes: lumped mass, the stability check, and the compiled sub-steps.
 
-    With ``compiled`` (the default where the system has no discrete dampers), ``advance_loaded`` runs all
-    its steps in one compiled loop (catenary_sim.kernels) doing the same arithmetic as the numpy ``advance``
-    of each scheme, which stays the reference (``compiled=False``)."""
+    With ``compiled`` (the default), ``advance_loaded`` runs all its steps in one compiled loop
+    (catenary_sim.kernels) doing the same arithmetic as the numpy ``advance`` of each scheme, which stays the
+    reference (``compiled=False``)."""
 
     check_stability: bool = True
     compiled: bool = True
@@ -274,7 +274,6 @@ class ExplicitStepper(Stepper):
         mass = self.system.lumped_mass()
         self._inverse_mass = 1.0 / mass
         self._alpha_mass = self.system.alpha * mass
-        self.compiled = self.compiled and self.system.damping is None
         if self.compiled:
             springs = self.system.nonlinear
             if springs is None:
@@ -283,11 +282,12 @@ class ExplicitStepper(Stepper):
             else:
                 spring_arrays = (springs.upper.astype(np.int64), springs.lower.astype(np.int64),
                                  springs.stiffness, springs.preload, springs.damping)
-            stiffness = BandedMatrix.from_sparse(self.system.stiffness)
-            self._kernel_system = (*stiffness.arrays(), float(self.system.beta), self._alpha_mass,
-                                   self._inverse_mass, *spring_arrays)
-            self._kernel_scratch = (np.zeros((2, self.system.size + 2 * HALF_WIDTH)),
-                                    np.zeros((4, self.system.size)))
+            size = self.system.size
+            dampers = sp.csr_matrix((size, size)) if self.system.damping is None else sp.csr_matrix(self.system.damping)
+            self._kernel_system = (*BandedMatrix.from_sparse(self.system.stiffness).arrays(), float(self.system.beta),
+                                   self._alpha_mass, self._inverse_mass, dampers.indptr.astype(np.int64),
+                                   dampers.indices.astype(np.int64), dampers.data, *spring_arrays)
+            self._kernel_scratch = (np.zeros((2, size + 2 * HALF_WIDTH)), np.zeros((5, size)))
         if self.check_stability:
             limit = stable_step(self.system, self.name)
             if self.dt > limit:

@@ -7,7 +7,8 @@ import scipy.sparse as sp
 
 from catenary_sim.dynamics import CatenaryDynamics
 from catenary_sim.kernels import BandedMatrix, banded_product
-from catenary_sim.steppers import EXPLICIT
+from catenary_sim.pantograph import pantograph_system
+from catenary_sim.steppers import EXPLICIT, make_stepper
 
 
 @pytest.mark.parametrize('name', ['seed_tgv', 'pantocat', 'en50318_2002_like'])
@@ -69,3 +70,24 @@ def test_compiled_substeps_equal_the_numpy_reference(models, name, scheme):
         motion = np.abs(getattr(reference, field)).max()
         assert np.abs(getattr(compiled, field) - getattr(reference, field)).max() <= 1e-12 * motion
     assert compiled.step == reference.step == steps * runs[0].substeps
+
+
+@pytest.mark.parametrize('scheme', EXPLICIT)
+def test_compiled_substeps_with_discrete_dampers_equal_the_reference(scenarios, scheme):
+    # A pantograph: three masses joined by springs and discrete dampers (C_d beside the Rayleigh damping),
+    # the head loaded at every sub-step. Same operations in the same order, so the same bits (bound as above).
+    system = pantograph_system(scenarios['pantocat'].pantograph)
+    assert system.damping is not None and system.damping.nnz
+    steppers = [make_stepper(scheme, system, 2e-5, check_stability=False, compiled=compiled)
+                for compiled in (True, False)]
+    substeps = 4
+    dofs, weights = np.zeros((substeps, 1, 1), dtype=np.int64), np.ones((substeps, 1, 1))
+    for stepper in steppers:
+        stepper.start(np.zeros(system.size), np.zeros(system.size), np.zeros(system.size))
+        for step in range(250):
+            stepper.advance_loaded(dofs, weights, np.full((substeps, 1), 50.0 * np.sin(0.05 * step)))
+    compiled, reference = (stepper.state for stepper in steppers)
+    for field in ('u', 'v', 'a'):
+        motion = np.abs(getattr(reference, field)).max()
+        assert motion > 0
+        assert np.abs(getattr(compiled, field) - getattr(reference, field)).max() <= 1e-12 * motion
