@@ -14,7 +14,8 @@ line:
 
 model:
   wire_element: beam
-  element_length: 0.25 m
+  element_length: 0.5 m          # converged (bench/mesh_convergence.py, README): the coarsest mesh with σ within 0.5 %
+                                 # and max/min within 1 % of the finest (0.125 m): σ +0.24 %, max -0.03 %, min +0.68 %
   mass_matrix: lumped
 
 contact_wire:

@@ -16,7 +16,9 @@ line:
 
 model:
   wire_element: beam             # Euler-Bernoulli beams under tension (field practice, DESIGN §2)
-  element_length: 0.25 m         # DESIGN §11: about 17 k DOFs for 20 spans
+  element_length: 0.125 m        # converged (bench/mesh_convergence.py, README): the coarsest mesh with σ within 0.5 %
+                                 # and max/min within 1 % of the finest; 0.25 m misses on min (-1.40 %; σ -0.27 %,
+                                 # max -0.04 %) and rotary-inertia scaling x4 on 0.125 m too (min -1.34 %)
   mass_matrix: lumped            # lumped (diagonal) for explicit time stepping
 
 contact_wire:

@@ -15,7 +15,8 @@ line:
 
 model:
   wire_element: string          # paper §4.1, Eq. 12: wires as strings of lumped masses
-  element_length: 0.25 m
+  element_length: 0.125 m        # converged (bench/mesh_convergence.py, README): the coarsest mesh with σ within 0.5 %
+                                 # and max/min within 1 % of the finest; 0.25 m misses (σ -3.27 %, max -3.87 %)
   mass_matrix: lumped            # paper §4.1: lumped masses
 
 contact_wire:
