@@ -1,15 +1,18 @@
 """Speed of the catenary: compiled sub-steps against the numpy reference, set-up, whole runs, compilation.
 
-For each shipped scenario (central differences, the shipped mesh, 1 ms exchange step) it prints:
-- µs per catenary sub-step with the compiled kernel and with the numpy reference, their ratio, and ns per
-  DOF-step (a sub-step's time over the number of DOFs), best of several repeats;
+For each case (a shipped scenario with its mesh, or SCENARIO:ELEMENT_LENGTH in m; central differences, 1 ms
+exchange step) it prints:
+- µs per catenary sub-step of a whole ``CatenaryDynamics.advance`` (the kernel and the Python around it) with
+  the compiled kernel and with the numpy reference, their ratio, and the kernel's own ns per DOF-step (its
+  call over the sub-steps of an exchange step less the same call for none, over sub-steps and DOFs), best of
+  several repeats;
 - set-up time (model, form finding, stable step, static start) as a run reports it;
 - the whole run's wall time recorded to a bag (lock-stepped in-process nodes, ``catenary-sim run``) and
   without a recorder (the monolithic exchange loop), the recorder's share, and the real-time factor;
 - the first-call compilation of the kernel in a fresh process with an empty cache, and the cached load.
 Each measurement runs in a fresh process.
 
-    python bench/bench_speed.py [--scenarios pantocat ...]
+    python bench/bench_speed.py [--cases pantocat pantocat:0.25 ...]
 """
 from __future__ import annotations
 
@@ -20,11 +23,12 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
-from catenary_sim.config import load_scenario
+from catenary_sim.config import Scenario, load_scenario, with_values
 from catenary_sim.dynamics import CatenaryDynamics
 from catenary_sim.model import build_model
 from catenary_sim.runner import run_in_process
@@ -34,9 +38,29 @@ REPEATS = 7
 EXCHANGES = 200
 
 
-def substep_cost(name: str, compiled: bool) -> dict:
-    """µs per sub-step, best of REPEATS blocks of EXCHANGES exchange steps under one moving pantograph."""
+def case_scenario(case: str) -> Scenario:
+    """A shipped scenario by name, or NAME:ELEMENT_LENGTH (m) for another mesh."""
+    name, _, length = case.partition(':')
     scenario = load_scenario(name)
+    return with_values(scenario, {'model.element_length': f'{length} m'}, f'{length} m elements') if length \
+        else scenario
+
+
+def best_of(call: Callable[[], None], count: int) -> float:
+    """The shortest mean time (s) of ``count`` calls in REPEATS tries."""
+    best = np.inf
+    for _ in range(REPEATS):
+        began = time.perf_counter()
+        for _ in range(count):
+            call()
+        best = min(best, (time.perf_counter() - began) / count)
+    return best
+
+
+def substep_cost(case: str, compiled: bool) -> dict:
+    """µs per sub-step of whole exchange steps under one moving pantograph, and the kernel's own ns per
+    DOF-step (compiled only)."""
+    scenario = case_scenario(case)
     model = build_model(scenario)
     speed = scenario.train.speed
     dynamics = CatenaryDynamics(model, 'central-difference', 1e-3, speed, compiled=compiled)
@@ -44,18 +68,21 @@ def substep_cost(name: str, compiled: bool) -> dict:
     force = np.array([scenario.pantograph.static_uplift(speed)])
     dynamics.start(np.array([start]), force)
     dynamics.advance(np.array([start]), force)                    # compiles or loads the kernel
-    best, step = np.inf, 0
-    for _ in range(REPEATS):
-        began = time.perf_counter()
-        for _ in range(EXCHANGES):
-            step += 1
-            dynamics.advance(np.array([start + speed * step * 1e-3]), force)
-        best = min(best, (time.perf_counter() - began) / (EXCHANGES * dynamics.substeps))
-    return {'us': best * 1e6, 'dofs': model.n_dofs, 'substeps': dynamics.substeps}
+    steps = iter(range(1, 10**9))
+    exchange = best_of(lambda: dynamics.advance(np.array([start + speed * next(steps) * 1e-3]), force), EXCHANGES)
+    result = {'us': exchange / dynamics.substeps * 1e6, 'dofs': model.n_dofs, 'substeps': dynamics.substeps}
+    if compiled:
+        stepper, substeps = dynamics.stepper, dynamics.substeps
+        dofs, weights = dynamics.points.spread(np.full((substeps, 1), 2 * start))
+        forces = np.broadcast_to(force, (substeps, 1))
+        call = best_of(lambda: stepper.advance_loaded(dofs, weights, forces), EXCHANGES)
+        empty = best_of(lambda: stepper.advance_loaded(dofs[:0], weights[:0], forces[:0]), EXCHANGES)
+        result['kernel_ns_per_dof_step'] = (call - empty) / substeps / model.n_dofs * 1e9
+    return result
 
 
-def whole_run(name: str, record: bool) -> dict:
-    scenario = load_scenario(name)
+def whole_run(case: str, record: bool) -> dict:
+    scenario = case_scenario(case)
     settings = RunSettings.from_scenario(scenario)
     began = time.perf_counter()
     if record:
@@ -75,7 +102,7 @@ def whole_run(name: str, record: bool) -> dict:
 def compilation() -> dict:
     """Seconds to the first compiled sub-step with an empty cache, and with the cache just written."""
     code = ('import time, numpy as np; t = time.perf_counter(); '
-            'from catenary_sim.kernels import explicit_substeps, _product; import catenary_sim.steppers; '
+            'from catenary_sim.kernels import explicit_substeps; import catenary_sim.steppers; '
             'from catenary_sim.config import load_scenario; from catenary_sim.model import build_model; '
             'from catenary_sim.dynamics import CatenaryDynamics; imported = time.perf_counter() - t; '
             'd = CatenaryDynamics(build_model(load_scenario("seed_tgv")), "central-difference", 1e-3, 60.0); '
@@ -103,7 +130,8 @@ def fresh(what: str, name: str = '') -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--scenarios', nargs='+', default=['seed_tgv', 'pantocat', 'en50318_2002_like'])
+    parser.add_argument('--cases', nargs='+', default=['seed_tgv', 'pantocat', 'pantocat:0.25', 'en50318_2002_like'],
+                        help='shipped scenarios, or SCENARIO:ELEMENT_LENGTH (m) for another mesh')
     parser.add_argument('--one', nargs=2, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.one:
@@ -112,16 +140,16 @@ def main() -> None:
     c = fresh('compilation')
     print(f"kernel compilation: {c['first_call_empty_cache_s']:.2f} s with an empty cache, "
           f"{c['first_call_cached_s'] * 1e3:.1f} ms from the cache (imports {c['import_s']:.2f} s)")
-    print('| scenario | DOFs | sub-steps / ms | kernel [µs/sub-step] | reference [µs] | ratio | ns per DOF-step | '
+    print('| case | DOFs | sub-steps / ms | compiled [µs/sub-step] | reference [µs] | ratio | kernel [ns per DOF-step] | '
           'set-up [s] | run + bag [s] | run, no recorder [s] | recorder share | real-time factor |')
     print('|---|---|---|---|---|---|---|---|---|---|---|---|')
-    for name in args.scenarios:
+    for name in args.cases:
         kernel, reference = fresh('kernel', name), fresh('reference', name)
         recorded, bare = fresh('recorded', name), fresh('bare', name)
         share = (recorded['wall_s'] - recorded['setup_s']) / (bare['wall_s'] - bare['setup_s']) - 1
         factor = recorded['simulated_s'] / (recorded['wall_s'] - recorded['setup_s'])
         print(f"| {name} | {kernel['dofs']} | {kernel['substeps']} | {kernel['us']:.1f} | {reference['us']:.1f} | "
-              f"{reference['us'] / kernel['us']:.1f} | {kernel['us'] * 1e3 / kernel['dofs']:.2f} | "
+              f"{reference['us'] / kernel['us']:.1f} | {kernel['kernel_ns_per_dof_step']:.2f} | "
               f"{recorded['setup_s']:.2f} | {recorded['wall_s']:.2f} | {bare['wall_s']:.2f} | {share:+.0%} | "
               f"{factor:.2f} |", flush=True)
 

@@ -14,6 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from catenary_sim.kernels import interpolate_wire, wire_motion
 from catenary_sim.mesh import CONTACT, Array, IntArray
@@ -119,6 +120,12 @@ class ContactPoints:
         self._refuse(flat, outside)
         return WirePoints(*arrays)
 
+    def node_dofs(self, nodes: IntArray) -> tuple[IntArray, NDArray[np.bool_]]:
+        """The reduced DOFs of the contact wire's vertical displacement at mesh nodes (0 where fixed), and
+        which are fixed."""
+        reduced = self.reduced_of_full[self.model.dofs(CONTACT, nodes)]
+        return np.maximum(reduced, 0), reduced < 0
+
     def _refuse(self, positions: Array, outside: int) -> None:
         if outside >= 0:
             raise ValueError(f'contact point: got x = {positions[outside]:g} m; it must lie on the line, '
@@ -207,7 +214,7 @@ class CatenaryDynamics:
         points = self.points.interpolate(positions)
         return WireState(*wire_motion(points.shape, points.slope, points.design_height, points.design_slope,
                                       self.stepper.displacement(points.dofs), self.stepper.velocity(points.dofs),
-                                      self.speed))
+                                      np.full(len(points.dofs), self.speed)))
 
     def advance(self, positions: Array, forces: Array) -> None:
         """One exchange step: the contact forces (N) held while the points move on from ``positions`` (m).
@@ -223,9 +230,9 @@ class CatenaryDynamics:
 
     def contact_wire_displacement(self, nodes: IntArray) -> Array:
         """Current vertical displacement (m) of contact-wire nodes from the design geometry."""
-        reduced = self.points.reduced_of_full[self.model.dofs(CONTACT, nodes)]
-        displacement = self.stepper.displacement(np.maximum(reduced, 0))
-        displacement[reduced < 0] = 0.0
+        dofs, fixed = self.points.node_dofs(nodes)
+        displacement = self.stepper.displacement(dofs)
+        displacement[fixed] = 0.0
         return displacement
 
 

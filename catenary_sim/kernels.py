@@ -260,10 +260,10 @@ def interpolate_wire(kind, x, first_dofs, dofs_per_node, reduced_of_full, design
 
 
 @numba.njit(cache=True, nogil=True)
-def wire_motion(shape, slope, design_height, design_slope, displacement, velocity, speed):
+def wire_motion(shape, slope, design_height, design_slope, displacement, velocity, speeds):
     """The wire's height (m) at points interpolated by ``shape`` from the displacements (m) of their DOFs
-    (points × weights, as ``interpolate_wire`` gives them), and its rate (m/s) as the points move on at
-    ``speed`` (m/s): Σ N v + speed · (design slope + Σ N′ u)."""
+    (points × weights, as ``interpolate_wire`` gives them), and its rate (m/s) as each point moves on at its
+    speed (m/s): Σ N v + speed · (design slope + Σ N′ u)."""
     count, width = shape.shape
     height, rate = np.zeros(count), np.zeros(count)
     for j in range(count):
@@ -273,5 +273,5 @@ def wire_motion(shape, slope, design_height, design_slope, displacement, velocit
             moving += shape[j, w] * velocity[j, w]
             turned += slope[j, w] * displacement[j, w]
         height[j] = design_height[j] + displaced
-        rate[j] = moving + speed * (design_slope[j] + turned)
+        rate[j] = moving + speeds[j] * (design_slope[j] + turned)
     return height, rate

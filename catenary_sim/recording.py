@@ -101,6 +101,7 @@ class BagRecorder:
         self._batch: list[tuple[str, str, Any, int]] = []
         self._queue: queue.Queue[list[tuple[str, str, Any, int]] | None] = queue.Queue()
         self._error: BaseException | None = None
+        self._closed = False
         self.count = 0
         self._thread = threading.Thread(target=self._drain, name='bag-writer', daemon=True)
         self._thread.start()
@@ -130,7 +131,10 @@ class BagRecorder:
                     self._error = error
 
     def close(self) -> None:
-        """Write everything queued and finalise the bag (metadata.yaml, MCAP summary and footer)."""
+        """Write everything queued and finalise the bag (metadata.yaml, MCAP summary and footer); once."""
+        if self._closed:
+            return
+        self._closed = True
         if self._thread.is_alive():
             self._queue.put(self._batch)
             self._batch = []

@@ -105,7 +105,7 @@ def record_run(scenario: Scenario, settings: RunSettings, directory: Path, trans
             node.timing.stop()
             held = _hold_signals()   # a second Ctrl-C or SIGTERM must not cut the closing short
         wall = time.perf_counter() - started
-        summary = _summary(scenario, settings, side, node, collector, wall, setup, bag.count, stopped)
+        summary = run_summary(scenario, settings, side, node, collector, wall, setup, bag.count, stopped)
         summary.update(extra or {})
     (directory / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
     _release_signals(held)
@@ -181,9 +181,11 @@ def run_in_process(scenario: Scenario, settings: RunSettings, directory: Path,
     return record_run(scenario, settings, directory, transport, drive, progress, real_time, extra)
 
 
-def _summary(scenario: Scenario, settings: RunSettings, side: CatenarySide, node: CatenaryNode,
-             collector: SeriesCollector, wall: float, setup: float, messages: int, stopped: str | None
-             ) -> dict[str, Any]:
+def run_summary(scenario: Scenario, settings: RunSettings, side: CatenarySide, node: Any,
+                collector: SeriesCollector, wall: float, setup: float, messages: int, stopped: str | None
+                ) -> dict[str, Any]:
+    """summary.json of a run: ``node`` is what drove its catenary (a CatenaryNode, or a batch's run: step,
+    counts, safe_hold, limits and timing are read)."""
     window = scenario.line.analysis_window
     complete = stopped is None
     try:

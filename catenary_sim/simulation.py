@@ -117,7 +117,9 @@ def run_span(scenario: Scenario, settings: RunSettings) -> tuple[float, float]:
 class CatenarySide:
     """The catenary of a run: its dynamics, the moving contact points and the number of exchange steps."""
 
-    def __init__(self, model: CatenaryModel, settings: RunSettings):
+    def __init__(self, model: CatenaryModel, settings: RunSettings, dynamics: CatenaryDynamics | None = None):
+        """``dynamics``: one shared by a batch of runs of this model (catenary_sim.batch), on which this run's
+        static start is computed (its stepper's state is then this run's start); by default the run's own."""
         scenario = model.scenario
         problems = check_settings(scenario, settings)
         if problems:
@@ -130,8 +132,8 @@ class CatenarySide:
         """Position (m) of each pantograph at t = 0; pantograph 0 leads."""
         self.steps = exchange_steps(start, end, settings)
         """Number of exchange steps of the run."""
-        self.dynamics = CatenaryDynamics(model, settings.stepper, settings.exchange_step, settings.speed,
-                                         settings.catenary_time_step, settings.modal_fmax)
+        self.dynamics = dynamics or CatenaryDynamics(model, settings.stepper, settings.exchange_step, settings.speed,
+                                                     settings.catenary_time_step, settings.modal_fmax)
         uplift = scenario.pantograph.static_uplift(settings.speed)
 
         def static_forces(heights: Array) -> Array:

@@ -30,7 +30,9 @@ class StaticSolver:
         self._tension_only = model.scenario.droppers.tension_only and len(droppers.lower) > 0
         if self._tension_only:
             self._elongation = (droppers.elongation_operator(model.dofs.size) @ model.transform).tocsr()
-            self._response = self._lu.solve(self._elongation.T.toarray())
+            self._response = np.empty((model.n_dofs, len(droppers.lower)))
+            """K⁻¹ Bᵀ, m per N of dropper force: a dropper's column solved the first time it goes slack."""
+            self._solved = np.zeros(len(droppers.lower), dtype=bool)
             self._preload = droppers.preload
             self._stiffness = droppers.stiffness
 
@@ -60,12 +62,21 @@ class StaticSolver:
             if np.array_equal(now_slack, slack):
                 return u, slack
             slack = now_slack
-            z = self._response[:, slack]
+            z = self._responses(slack)
             shifted = linear + z @ self._preload[slack]
             b = self._elongation[slack]
             capacitance = np.diag(1.0 / self._stiffness[slack]) - (b @ z)
             u = shifted + z @ np.linalg.solve(capacitance, b @ shifted)
         raise RuntimeError('the slack-dropper active set did not settle; the static load may be too large')
+
+    def _responses(self, droppers: Array) -> Array:
+        """K⁻¹ Bᵀ for the selected droppers (a mask), each column solved once, when first needed: a static
+        start rarely slackens any, and solving all of them up front cost a PantoCat set-up 1.6 s."""
+        missing = droppers & ~self._solved
+        if missing.any():
+            self._response[:, missing] = self._lu.solve(self._elongation[missing].T.toarray())
+            self._solved |= missing
+        return self._response[:, droppers]
 
 
 @dataclass(frozen=True)

@@ -142,9 +142,14 @@ def stable_step(system: SecondOrderSystem, scheme: str) -> float:
     Discrete dampers (``damping``) are left out; the pantographs' steps are far below their limits.
     """
     omega = system.highest_frequency
-    if omega == 0.0:
-        return math.inf
-    probe = SecondOrderSystem(sp.csr_matrix([[1.0]]), sp.csr_matrix([[omega**2]]), system.alpha, system.beta)
+    return math.inf if omega == 0.0 else _mode_stable_step(omega, system.alpha, system.beta, scheme)
+
+
+@functools.cache
+def _mode_stable_step(omega: float, alpha: float, beta: float, scheme: str) -> float:
+    """``stable_step`` of one mode ω (rad/s) with Rayleigh α (1/s), β (s): the same mode's limit is asked
+    for again by every stepper made for the same system (the run's and its check), so it is kept."""
+    probe = SecondOrderSystem(sp.csr_matrix([[1.0]]), sp.csr_matrix([[omega**2]]), alpha, beta)
 
     def spectral_radius(dt: float) -> float:
         stepper = _SCHEMES[scheme](probe, dt, check_stability=False, compiled=False)  # type: ignore[call-arg]
@@ -218,11 +223,11 @@ class Stepper:
             load[dofs.ravel()] = 0.0
 
     def held(self, previous: Array, current: Array, steps: int) -> Array:
-        """The forces (N, steps × points) to pass for ``steps`` steps over which ``current`` is held, after
-        ``previous`` was held up to their start. A step's force stands for [t_n, t_n+1] here (held as it is);
-        the leapfrog's for [t_n − Δt/2, t_n + Δt/2], so there the first step takes the mean of both
-        (CentralDifference)."""
-        return np.broadcast_to(np.asarray(current, dtype=float), (steps, len(current)))
+        """The forces (N; steps × points, or steps × runs × points) to pass for ``steps`` steps over which
+        ``current`` is held, after ``previous`` was held up to their start. A step's force stands for
+        [t_n, t_n+1] here (held as it is); the leapfrog's for [t_n − Δt/2, t_n + Δt/2], so there the first
+        step takes the mean of both (CentralDifference)."""
+        return np.broadcast_to(np.asarray(current, dtype=float), (steps, *np.shape(current)))
 
     load_time = 0.5
     """Where in a step (fraction of Δt) a moving load's position is taken: the middle of [t_n, t_n+1]."""
@@ -301,10 +306,18 @@ class ExplicitStepper(Stepper):
             return
         s = self.state
         row = (1, len(s.u))                     # the kernel's state is runs × DOFs: here one run
-        explicit_substeps(SCHEME_CODES[self.name], self.dt, *self._kernel_system, point_dofs[:, None],
-                          point_weights[:, None], np.ascontiguousarray(forces, dtype=float)[:, None],
-                          s.u.reshape(row), s.v.reshape(row), s.a.reshape(row), *self._kernel_scratch)
+        self.advance_runs(point_dofs[:, None], point_weights[:, None], np.asarray(forces)[:, None],
+                          s.u.reshape(row), s.v.reshape(row), s.a.reshape(row))
         s.step += len(point_dofs)
+
+    def advance_runs(self, point_dofs: IntArray, point_weights: Array, forces: Array, u: Array, v: Array,
+                     a: Array) -> None:
+        """Several runs of this system at once, compiled: their states (runs × DOFs: m, m/s, m/s²) advanced
+        in place by ``len(point_dofs)`` steps, run r's point p loaded in step s with ``forces[s, r, p]`` (N)
+        on DOFs ``point_dofs[s, r, p]`` with weights ``point_weights[s, r, p]``. The stepper's own state is
+        not touched. Each run gets the same arithmetic as if it were alone."""
+        explicit_substeps(SCHEME_CODES[self.name], self.dt, *self._kernel_system, point_dofs, point_weights,
+                          np.ascontiguousarray(forces, dtype=float), u, v, a, *self._kernel_scratch)
 
     def _add_mass_damping(self, v: Array, net: Array) -> None:
         np.multiply(v, self._alpha_mass, out=self._work)
@@ -333,7 +346,7 @@ class CentralDifference(ExplicitStepper):
         before and half the new one: their mean there makes the impulse exact, so a force held over several
         steps is integrated to second order (the plain sample would act Δt/2 early: a first-order lead, 0.5 ms
         at one step per 1 ms exchange, that lowered σ by 1.1 % on PantoCat and the EN case)."""
-        forces = np.repeat(np.asarray(current, dtype=float)[None, :], steps, axis=0)
+        forces = np.repeat(np.asarray(current, dtype=float)[None], steps, axis=0)
         forces[0] = 0.5 * (np.asarray(previous, dtype=float) + forces[0])
         return forces
 

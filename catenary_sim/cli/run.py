@@ -14,8 +14,9 @@ from catenary_sim.dynamics import DEFAULT_MODAL_FMAX
 from catenary_sim.nodes.catenary import SafeHoldError
 from catenary_sim.nodes.relay import RelaySettings
 from catenary_sim.rig import RigSettings
+from catenary_sim.batch import run_batch
 from catenary_sim.runner import RunResult, run_in_process
-from catenary_sim.simulation import DEFAULT_EXCHANGE_STEP, RunSettings
+from catenary_sim.simulation import DEFAULT_EXCHANGE_STEP, RunError, RunSettings
 from catenary_sim.steppers import STEPPERS
 from catenary_sim.units import KMH
 
@@ -50,21 +51,38 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                     'in km/h, converted to m/s here.')
     parser.add_argument('config', nargs='?', default=DEFAULT_SCENARIO,
                         help=f'scenario file or shipped scenario name (default: {DEFAULT_SCENARIO})')
-    parser.add_argument('--speed', type=float, metavar='KMH', help="train speed in km/h (default: the scenario's)")
+    parser.add_argument('--speed', type=speed_list, metavar='KMH[,KMH...]',
+                        help="train speed in km/h (default: the scenario's); several, comma-separated, run as one "
+                             'batch (catenary_sim.batch): one bag and summary per speed, in --out as a folder')
     parser.add_argument('--pantographs', type=int, metavar='N', help="number of pantographs (default: the "
                                                                      "scenario's)")
     parser.add_argument('--spacing', type=float, metavar='M', help='distance between pantographs in m')
     add_run_options(parser)
     parser.add_argument('--out', type=Path, metavar='DIR',
-                        help='bag directory to create (default: out/<scenario>-<speed>kmh-<stepper>[-N])')
+                        help='bag directory to create (default: out/<scenario>-<speed>kmh-<stepper>[-N]); with '
+                             'several speeds the folder that receives one such directory per speed')
     from catenary_sim.cli.hil import add_relay_and_rig_options
     add_relay_and_rig_options(parser, 'with --relay topics: an emulated rig per pantograph in this process')
     parser.set_defaults(run=run)
 
 
+def speed_list(text: str) -> list[float]:
+    """``--speed``: one speed or several, comma-separated (km/h, each > 0)."""
+    try:
+        speeds = [float(part) for part in text.split(',')]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'got {text!r}; expected speeds in km/h, e.g. 250 or 200,250,300') from None
+    if not all(speed > 0 for speed in speeds):
+        raise argparse.ArgumentTypeError(f'got {text!r}; every speed must be > 0 km/h')
+    return speeds
+
+
 def settings_from_args(scenario: Any, args: argparse.Namespace, speed_kmh: float | None = None) -> RunSettings:
-    """Run settings from the scenario and the command line (km/h converted to m/s)."""
+    """Run settings from the scenario and the command line (km/h converted to m/s; ``speed_kmh`` overrides
+    the command line's speed, or its only one)."""
     kmh = speed_kmh if speed_kmh is not None else getattr(args, 'speed', None)
+    if isinstance(kmh, list):
+        kmh, = kmh
     return RunSettings.from_scenario(
         scenario, speed=None if kmh is None else kmh * KMH, pantographs=getattr(args, 'pantographs', None),
         spacing=getattr(args, 'spacing', None), stepper=args.stepper,
@@ -163,9 +181,33 @@ def format_summary(summary: dict[str, Any]) -> str:
     return '\n'.join(lines)
 
 
+def run_speeds(args: argparse.Namespace, scenario: Any) -> int:
+    """Several speeds as one batch: every run's table, then where they went."""
+    if args.relay or args.real_time:
+        raise RunError(f"--speed {','.join(f'{s:g}' for s in args.speed)}: several speeds run as an offline "
+                       'batch; --relay and --real-time serve one run at a time')
+    settings = [settings_from_args(scenario, args, speed) for speed in args.speed]
+    names = [default_directory(scenario.name, s) for s in settings]
+    directories = [args.out / name.name for name in names] if args.out else names
+    if len(set(directories)) < len(directories):
+        raise RunError(f"--speed {','.join(f'{s:g}' for s in args.speed)}: a speed is given twice")
+    progress = ProgressLine(f"{scenario.name} {','.join(f'{s:g}' for s in args.speed)} km/h")
+    interrupt_on_sigterm()
+    try:
+        results = run_batch(scenario, settings, directories, progress)
+    finally:
+        progress.done()
+    for result in results:
+        print(format_summary(result.summary))
+        print(f'wrote {result.directory} (rosbag2 + summary.json)')
+    return 0 if all(r.summary['complete'] for r in results) else 130
+
+
 def run(args: argparse.Namespace) -> int:
     from catenary_sim.cli.hil import relay_from_args, rig_from_args
     scenario = load_scenario(args.config)
+    if args.speed is not None and len(args.speed) > 1:
+        return run_speeds(args, scenario)
     settings = settings_from_args(scenario, args)
     relay = relay_from_args(args)
     rig = rig_from_args(args, settings.exchange_step) if args.emulate_rig else None

@@ -129,6 +129,77 @@ class SafeHoldError(RuntimeError):
     """The run was stopped by a safe hold; the message is its reason."""
 
 
+CATENARY_TOPICS = {'/clock': m.CLOCK, '/catenary/supports': m.CATENARY_STATE, '/catenary/state': m.CATENARY_STATE,
+                   '/catenary/lockstep': m.LOCKSTEP_STATUS, SAFE_HOLD_TOPIC: m.SAFE_HOLD}
+"""The catenary's own topics and their message types (beside each pantograph's uplift)."""
+
+
+class CatenaryMessages:
+    """The catenary side's messages of a run, built one way wherever they are made: the node publishes and
+    records them, a batch of runs (catenary_sim.batch) records them alone. At step k: each pantograph's
+    Uplift, /clock at t_k, the uplift at the supports (every step), a snapshot of the contact wire every
+    ``snapshot_period`` (s; nodes about ``snapshot_spacing`` m apart) and the lock-step status every
+    ``status_period`` (s)."""
+
+    def __init__(self, side: CatenarySide, snapshot_period: float = 0.02, status_period: float = 0.1,
+                 snapshot_spacing: float = 1.0):
+        mesh = side.model.mesh
+        self._exchange_ns = side.exchange_ns
+        self.support_nodes = mesh.interior_supports
+        grid = np.arange(0.0, mesh.x[-1] + snapshot_spacing / 2, snapshot_spacing)
+        self.snapshot_nodes = np.unique(np.abs(mesh.x[None, :] - grid[:, None]).argmin(axis=1))
+        self._node_positions = {'/catenary/supports': mesh.x[self.support_nodes].astype(float),
+                                '/catenary/state': mesh.x[self.snapshot_nodes].astype(float)}
+        self._snapshot_every = max(1, round(snapshot_period / side.settings.exchange_step))
+        self.status_every = max(1, round(status_period / side.settings.exchange_step))
+
+    def uplift(self, step: int, position: float, height: float, velocity: float) -> Any:
+        return m.message_class(m.UPLIFT)(header=m.header(step * self._exchange_ns, FRAME), step=step,
+                                         position=float(position), height=float(height),
+                                         velocity=float(velocity))
+
+    def wire_states(self, step: int, displacement: Callable[[np.ndarray], np.ndarray]) -> list[tuple[str, Any]]:
+        """(topic, message) for /clock and the contact wire's state at step k; ``displacement(nodes)`` gives
+        the contact wire's displacement (m) at mesh nodes."""
+        stamp = step * self._exchange_ns
+        topics = ['/catenary/supports'] + (['/catenary/state'] if step % self._snapshot_every == 0 else [])
+        state_class = m.message_class(m.CATENARY_STATE)
+        nodes = {'/catenary/supports': self.support_nodes, '/catenary/state': self.snapshot_nodes}
+        return [('/clock', m.message_class(m.CLOCK)(clock=m.stamp(stamp)))] + [
+            (topic, state_class(header=m.header(stamp, FRAME), step=step, position=self._node_positions[topic],
+                                uplift=displacement(nodes[topic]))) for topic in topics]
+
+    def status(self, step: int, pantographs: int, counts: dict[str, int], wall: float) -> Any:
+        """The lock-step status at step k after ``wall`` s of wall-clock time."""
+        simulated = step * self._exchange_ns * 1e-9
+        return m.message_class(m.LOCKSTEP_STATUS)(
+            header=m.header(step * self._exchange_ns, FRAME), step=step, pantographs=pantographs,
+            stale=counts['stale'], early=counts['early'], duplicate=counts['duplicate'], wall_time=wall,
+            real_time_factor=simulated / wall if wall > 0 else 0.0)
+
+
+def contact_force_problem(index: int, force: float, limits: Any) -> tuple[str, str] | None:
+    """(cause, reason) of the safe hold a contact force (N) from pantograph ``index`` calls for, or None."""
+    if not math.isfinite(force):
+        return 'other', f'contact force {force} N from pantograph_{index} is not a number'
+    if limits is not None and not abs(force) <= limits.max_contact_force:
+        return 'limit', (f'contact force {force:.1f} N at pantograph_{index} beyond the limit '
+                         f'{limits.max_contact_force:g} N{LIMITS_HINT}')
+    return None
+
+
+def wire_breach(limits: Any, wire: Any) -> str | None:
+    """The first limit the wire under the contact points breaches, or None (no limits: None)."""
+    if limits is None:
+        return None
+    for i, (height, velocity) in enumerate(zip(wire.height, wire.velocity)):
+        breach = limits.breach(height, velocity, ('contact-wire height', 'contact-wire velocity'),
+                               f' at pantograph_{i}')
+        if breach is not None:
+            return breach + LIMITS_HINT
+    return None
+
+
 class CatenaryNode:
     """Lock-step driver of the catenary; ``finished`` once every step of the run is exchanged."""
 
@@ -152,20 +223,14 @@ class CatenaryNode:
         self._forces: list[Any | None] = [None] * pantographs
         self._last_uplift: list[Any] = [None] * pantographs
         self._publish_uplift = [transport.publisher(uplift_topic(i), m.UPLIFT) for i in range(pantographs)]
-        self._publishers = {topic: (msgtype, transport.publisher(topic, msgtype)) for topic, msgtype in (
-            ('/clock', m.CLOCK), ('/catenary/supports', m.CATENARY_STATE), ('/catenary/state', m.CATENARY_STATE),
-            ('/catenary/lockstep', m.LOCKSTEP_STATUS), (SAFE_HOLD_TOPIC, m.SAFE_HOLD))}
+        self._publishers = {topic: (msgtype, transport.publisher(topic, msgtype))
+                            for topic, msgtype in CATENARY_TOPICS.items()}
         for i in range(pantographs):
             transport.subscribe(contact_force_topic(i), m.CONTACT_FORCE,
                                 lambda message, index=i: self.on_contact_force(index, message))
             transport.subscribe(hold_request_topic(i), m.SAFE_HOLD,
                                 lambda message, index=i: self.on_hold_request(index, message))
-        mesh = side.model.mesh
-        self._support_nodes = mesh.interior_supports
-        grid = np.arange(0.0, mesh.x[-1] + snapshot_spacing / 2, snapshot_spacing)
-        self._snapshot_nodes = np.unique(np.abs(mesh.x[None, :] - grid[:, None]).argmin(axis=1))
-        self._snapshot_every = max(1, round(snapshot_period / side.settings.exchange_step))
-        self._status_every = max(1, round(status_period / side.settings.exchange_step))
+        self.messages = CatenaryMessages(side, snapshot_period, status_period, snapshot_spacing)
         self._started: float | None = None
 
     @property
@@ -201,11 +266,8 @@ class CatenaryNode:
             return
         self._forces[index] = message
         self.record(contact_force_topic(index), m.CONTACT_FORCE, message, self.time_ns)
-        if not math.isfinite(message.force):
-            self.hold('other', f'contact force {message.force} N from pantograph_{index} is not a number')
-        elif self.limits is not None and not abs(message.force) <= self.limits.max_contact_force:
-            self.hold('limit', f'contact force {message.force:.1f} N at pantograph_{index} beyond the limit '
-                      f'{self.limits.max_contact_force:g} N{LIMITS_HINT}')
+        if (problem := contact_force_problem(index, message.force, self.limits)) is not None:
+            self.hold(*problem)
         elif all(f is not None for f in self._forces):
             self._advance()
 
@@ -225,17 +287,6 @@ class CatenaryNode:
         self.finished = True
         self._publish_status()
 
-    def _breach(self, wire: Any) -> str | None:
-        """The first limit the wire under the contact points breaches, or None."""
-        if self.limits is None:
-            return None
-        for i, (height, velocity) in enumerate(zip(wire.height, wire.velocity)):
-            breach = self.limits.breach(height, velocity, ('contact-wire height', 'contact-wire velocity'),
-                                        f' at pantograph_{i}')
-            if breach is not None:
-                return breach + LIMITS_HINT
-        return None
-
     def _advance(self) -> None:
         self.timing.answered(self.step)
         forces = np.array([f.force for f in self._forces])
@@ -253,22 +304,18 @@ class CatenaryNode:
         self.timing.wait_for(self.step)
         stamp = self.time_ns
         wire = self.side.wire_state(self.step)
-        if (breach := self._breach(wire)) is not None:
+        if (breach := wire_breach(self.limits, wire)) is not None:
             self.hold('limit', breach)
             return
         positions = self.side.positions(self.step)
-        uplift_class = m.message_class(m.UPLIFT)
         for i, publish in enumerate(self._publish_uplift):
-            message = uplift_class(header=m.header(stamp, FRAME), step=self.step, position=float(positions[i]),
-                                   height=float(wire.height[i]), velocity=float(wire.velocity[i]))
+            message = self.messages.uplift(self.step, positions[i], wire.height[i], wire.velocity[i])
             self.record(uplift_topic(i), m.UPLIFT, message, stamp)
             self._last_uplift[i] = message
             publish(message)
-        self._send('/clock', m.message_class(m.CLOCK)(clock=m.stamp(stamp)))
-        self._send_state('/catenary/supports', self._support_nodes)
-        if self.step % self._snapshot_every == 0:
-            self._send_state('/catenary/state', self._snapshot_nodes)
-        if self.step % self._status_every == 0:
+        for topic, message in self.messages.wire_states(self.step, self.side.dynamics.contact_wire_displacement):
+            self._send(topic, message)
+        if self.step % self.messages.status_every == 0:
             self._publish_status()
 
     def _send(self, topic: str, message: Any) -> None:
@@ -276,16 +323,6 @@ class CatenaryNode:
         self.record(topic, msgtype, message, self.time_ns)
         publish(message)
 
-    def _send_state(self, topic: str, nodes: np.ndarray) -> None:
-        uplift = self.side.dynamics.contact_wire_displacement(nodes)
-        self._send(topic, m.message_class(m.CATENARY_STATE)(
-            header=m.header(self.time_ns, FRAME), step=self.step,
-            position=self.side.model.mesh.x[nodes].astype(float), uplift=uplift))
-
     def _publish_status(self) -> None:
         wall = time.perf_counter() - (self._started or time.perf_counter())
-        simulated = self.time_ns * 1e-9
-        self._send('/catenary/lockstep', m.message_class(m.LOCKSTEP_STATUS)(
-            header=m.header(self.time_ns, FRAME), step=self.step, pantographs=len(self._forces),
-            stale=self.counts['stale'], early=self.counts['early'], duplicate=self.counts['duplicate'],
-            wall_time=wall, real_time_factor=simulated / wall if wall > 0 else 0.0))
+        self._send('/catenary/lockstep', self.messages.status(self.step, len(self._forces), self.counts, wall))

@@ -14,6 +14,13 @@ from catenary_sim.pantograph import ContactState
 from catenary_sim.transport import Transport
 
 
+def contact_force_message(index: int, step: int, stamp_ns: int, answer: ContactState) -> Any:
+    """Pantograph ``index``'s ContactForce answering step ``step`` (stamped with that step's time, ns)."""
+    return m.message_class(m.CONTACT_FORCE)(
+        header=m.header(stamp_ns, f'pantograph_{index}'), step=step, force=answer.force,
+        in_contact=answer.in_contact, head_height=answer.head_height, head_velocity=answer.head_velocity)
+
+
 class Pantograph(Protocol):
     def contact_force(self, wire_height: float, wire_velocity: float) -> ContactState: ...
 
@@ -60,10 +67,7 @@ class PantographEndpoint:
         raise NotImplementedError
 
     def _answer(self, uplift: Any, answer: ContactState) -> None:
-        self._last_answer = m.message_class(m.CONTACT_FORCE)(
-            header=m.header(m.time_ns(uplift.header.stamp), self._frame), step=uplift.step,
-            force=answer.force, in_contact=answer.in_contact, head_height=answer.head_height,
-            head_velocity=answer.head_velocity)
+        self._last_answer = contact_force_message(self.index, uplift.step, m.time_ns(uplift.header.stamp), answer)
         self._publish(self._last_answer)
         self.expected_step += 1
 

@@ -1,0 +1,250 @@
+"""Batched runs: many runs of one catenary model advanced together (a speed sweep, several starts or
+pantograph spacings), each recorded to its own bag and summary as the same run alone would be.
+
+The catenary states of the runs are held as runs × DOFs arrays and stepped by one compiled call per exchange
+step (ExplicitStepper.advance_runs): one model, one set of matrices, one factorisation for all static
+starts, and the per-step bookkeeping shared by the runs. Each run keeps its own speed, contact points, held
+forces, slack droppers and pantographs. A step is the monolithic exchange of catenary_sim.simulation, with
+the messages the lock-step nodes exchange built by the nodes' own code (CatenaryMessages,
+contact_force_message) and recorded in the nodes' order. The arithmetic is the single run's, so each run's
+recorded series and statistics are those of the same run alone, to the last bit (tested).
+
+A run that ends (its steps done, or a safe hold on the scenario's safety limits) leaves the batch; the
+others go on. An interrupt closes every bag and marks each unfinished summary incomplete.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from catenary_sim import messages as m
+from catenary_sim.config import Scenario
+from catenary_sim.dynamics import CatenaryDynamics, WireState
+from catenary_sim.kernels import wire_motion
+from catenary_sim.model import build_model
+from catenary_sim.nodes.catenary import (CATENARY_TOPICS, FRAME, SAFE_HOLD_TOPIC, CatenaryMessages, LoopTiming,
+                                         contact_force_problem, contact_force_topic, uplift_topic, wire_breach)
+from catenary_sim.nodes.pantograph import contact_force_message
+from catenary_sim.pantograph import PantographDynamics
+from catenary_sim.recording import SCENARIO_KEY, SETTINGS_KEY, BagRecorder, SeriesCollector
+from catenary_sim.runner import Progress, RunResult, run_summary
+from catenary_sim.simulation import CatenarySide, RunError, RunSettings, make_pantographs
+from catenary_sim.steppers import EXPLICIT, ExplicitStepper
+
+
+@dataclass
+class BatchRun:
+    """One run of a batch: its catenary side (settings, steps, positions, static start), pantographs,
+    messages and recording, and how far it got (the attributes a run's summary reads of its node)."""
+
+    side: CatenarySide
+    pantographs: list[PantographDynamics]
+    messages: CatenaryMessages
+    bag: BagRecorder
+    limits: Any
+    timing: LoopTiming
+    collector: SeriesCollector = field(default_factory=SeriesCollector)
+    step: int = 0
+    finished: bool = False
+    safe_hold: str | None = None
+    stopped: str | None = None
+    """Why the run stopped early, as its summary says (None: it did not)."""
+    started: float = 0.0
+    """perf_counter at the start of the exchange"""
+    counts: dict[str, int] = field(default_factory=lambda: {'stale': 0, 'early': 0, 'duplicate': 0})
+
+    def record(self, topic: str, message: Any, msgtype: str | None = None) -> None:
+        self.bag.write(topic, msgtype or CATENARY_TOPICS[topic], message, self.step * self.side.exchange_ns)
+        self.collector.add(topic, message)
+
+    def hold(self, cause: str, reason: str) -> None:
+        """End this run with a safe hold, recorded as the catenary node records one."""
+        self.safe_hold, self.finished = reason, True
+        self.record(SAFE_HOLD_TOPIC, m.message_class(m.SAFE_HOLD)(
+            header=m.header(self.step * self.side.exchange_ns, FRAME), step=self.step, source=FRAME, cause=cause,
+            reason=reason))
+        self.record_status()
+
+    def record_status(self) -> None:
+        self.record('/catenary/lockstep', self.messages.status(self.step, len(self.pantographs), self.counts,
+                                                               time.perf_counter() - self.started))
+
+
+def check_batch(settings: Sequence[RunSettings]) -> None:
+    """Refuses settings that cannot share one batched catenary, naming the setting and the values."""
+    if not settings:
+        raise RunError('batch: no runs given')
+    if settings[0].stepper not in EXPLICIT:
+        raise RunError(f'stepper: got {settings[0].stepper!r}; a batch steps its runs together with a compiled '
+                       f'explicit scheme ({", ".join(EXPLICIT)}); run {settings[0].stepper} one run at a time')
+    for name in ('stepper', 'exchange_step', 'catenary_time_step', 'pantographs', 'contact'):
+        values = sorted({str(getattr(s, name)) for s in settings})
+        if len(values) > 1:
+            raise RunError(f'{name}: got {", ".join(values)}; the runs of a batch share it (one catenary model '
+                           'stepped together); run them as separate batches')
+
+
+def run_batch(scenario: Scenario, settings: Sequence[RunSettings], directories: Sequence[Path],
+              progress: Progress | None = None) -> list[RunResult]:
+    """Run ``scenario`` once per entry of ``settings``, all advanced together, each recorded into its own
+    directory (which must not exist) with summary.json as catenary_sim.runner writes it, plus ``batch``
+    (the number of runs and this run's index; wall time and real-time factor are the batch's). Returns the
+    results in the order given. A run stopped by a safe hold says so in its summary and the others go on;
+    ``progress(step, steps)`` follows the longest run."""
+    check_batch(settings)
+    if len(directories) != len(settings):
+        raise RunError(f'batch: {len(settings)} runs but {len(directories)} output directories')
+    for directory in directories:
+        if Path(directory).exists():
+            raise FileExistsError(f'--out: {directory} exists; a run writes a new directory (remove it or '
+                                  'choose another)')
+    started = time.perf_counter()
+    model = build_model(scenario)
+    first = settings[0]
+    dynamics = CatenaryDynamics(model, first.stepper, first.exchange_step, first.speed, first.catenary_time_step)
+    sides, starts = [], []
+    for run_settings in settings:                     # each static start on the one factorisation
+        sides.append(CatenarySide(model, run_settings, dynamics))
+        starts.append([x.copy() for x in (dynamics.stepper.state.u, dynamics.stepper.state.v,
+                                           dynamics.stepper.state.a)])
+    runs: list[BatchRun] = []
+    try:
+        for side, directory in zip(sides, directories):
+            custom = {SCENARIO_KEY: scenario.source_text, SETTINGS_KEY: json.dumps(dataclasses.asdict(side.settings))}
+            runs.append(BatchRun(side, make_pantographs(scenario, side.settings), CatenaryMessages(side),
+                                 BagRecorder(Path(directory), custom),
+                                 scenario.safety if side.settings.safety_limits else None,
+                                 LoopTiming(side.settings.exchange_step, pace=False)))
+        setup = time.perf_counter() - started
+        for run in runs:
+            run.started = time.perf_counter()
+        try:
+            _exchange_all(runs, dynamics, *(np.array([start[k] for start in starts]) for k in range(3)), progress)
+        except KeyboardInterrupt:
+            for run in runs:
+                if not run.finished:
+                    run.stopped = 'interrupted (Ctrl-C or SIGTERM)'
+                    run.hold('interrupted', run.stopped)
+            raise
+        finally:
+            wall = time.perf_counter() - started
+            results = [_close(scenario, run, index, len(runs), wall, setup, Path(directory))
+                       for index, (run, directory) in enumerate(zip(runs, directories))]
+    finally:
+        for run in runs:                # closed already, unless setting up failed part-way
+            run.bag.close()
+    return results
+
+
+def _exchange_all(runs: list[BatchRun], dynamics: CatenaryDynamics, u: np.ndarray, v: np.ndarray, a: np.ndarray,
+                  progress: Progress | None) -> None:
+    """Exchange every step of every run; the catenaries of the runs still going advance together. ``u``,
+    ``v``, ``a``: the runs' catenary states (runs × DOFs), rows leaving as runs end."""
+    stepper = dynamics.stepper
+    assert isinstance(stepper, ExplicitStepper)
+    points = dynamics.points
+    sampled = np.arange(dynamics.substeps) + stepper.load_time      # where in each sub-step it is loaded
+    going = list(runs)
+    held = np.array([run.side.start_forces for run in runs])
+    longest = max(run.side.steps for run in runs)
+    for step in range(longest):
+        positions = np.array([run.side.positions(step) for run in going])               # runs × pantographs
+        speeds = np.array([run.side.settings.speed for run in going])
+        wire = _wire_states(points, positions, speeds, u, v)
+        forces = np.zeros_like(positions)
+        for r, run in enumerate(going):
+            forces[r] = _exchange(run, step, positions[r], WireState(wire.height[r], wire.velocity[r]),
+                                  lambda nodes, state=u[r]: _contact_wire(dynamics, nodes, state))
+        keep = [r for r, run in enumerate(going) if not run.finished]
+        if len(keep) < len(going):                     # runs held this step leave before the catenary moves
+            going, u, v, a = [going[r] for r in keep], u[keep], v[keep], a[keep]
+            held, positions, speeds, forces = held[keep], positions[keep], speeds[keep], forces[keep]
+        if going:
+            travelled = speeds[None, :, None] * sampled[:, None, None] * dynamics.time_step  # sub-steps × runs, m
+            dofs, weights = points.spread(positions[None] + travelled)
+            stepper.advance_runs(dofs, weights, stepper.held(held, forces, dynamics.substeps), u, v, a)
+            held = forces
+        for run in going:
+            run.step += 1
+            if run.step == run.side.steps:
+                run.finished = True
+                run.record_status()
+        keep = [r for r, run in enumerate(going) if not run.finished]
+        going, u, v, a, held = [going[r] for r in keep], u[keep], v[keep], a[keep], held[keep]
+        if progress:
+            progress(step + 1, longest)
+        if not going:
+            return
+
+
+def _wire_states(points: Any, positions: np.ndarray, speeds: np.ndarray, u: np.ndarray, v: np.ndarray
+                 ) -> WireState:
+    """The contact wire under every run's points (runs × points: m and m/s), as CatenaryDynamics.wire_state
+    computes it for one run."""
+    runs, count = positions.shape
+    interpolated = points.interpolate(positions)
+    rows = np.repeat(np.arange(runs), count)[:, None]
+    height, rate = wire_motion(interpolated.shape, interpolated.slope, interpolated.design_height,
+                               interpolated.design_slope, u[rows, interpolated.dofs], v[rows, interpolated.dofs],
+                               np.repeat(speeds, count))
+    return WireState(height.reshape(runs, count), rate.reshape(runs, count))
+
+
+def _contact_wire(dynamics: CatenaryDynamics, nodes: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """A run's contact-wire displacement (m) at mesh nodes from its state u, as the node reports it."""
+    dofs, fixed = dynamics.points.node_dofs(nodes)
+    displacement = u[dofs]
+    displacement[fixed] = 0.0
+    return displacement
+
+
+def _exchange(run: BatchRun, step: int, positions: np.ndarray, wire: WireState,
+              displacement: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
+    """Step ``step`` of one run as its nodes exchange it (CatenaryNode, PantographNode): the wire's limits,
+    the uplifts and the catenary's messages, then each pantograph's answer and advance; returns the
+    contact forces (N). A breached limit holds the run (it is then finished)."""
+    forces = np.zeros(len(run.pantographs))
+    if (breach := wire_breach(run.limits, wire)) is not None:
+        run.hold('limit', breach)
+        return forces
+    uplifts = [run.messages.uplift(step, positions[i], wire.height[i], wire.velocity[i])
+               for i in range(len(run.pantographs))]
+    for i, message in enumerate(uplifts):
+        run.record(uplift_topic(i), message, m.UPLIFT)
+    for topic, message in run.messages.wire_states(step, displacement):
+        run.record(topic, message)
+    if step % run.messages.status_every == 0:
+        run.record_status()
+    answers = []
+    for i, pantograph in enumerate(run.pantographs):
+        answer = pantograph.contact_force(wire.height[i], wire.velocity[i])
+        answers.append(contact_force_message(i, step, step * run.side.exchange_ns, answer))
+        pantograph.advance(answer.force)
+    for i, message in enumerate(answers):
+        if run.finished:                               # after a hold the catenary takes no answer
+            run.counts['stale'] += 1
+            continue
+        run.record(contact_force_topic(i), message, m.CONTACT_FORCE)
+        if (problem := contact_force_problem(i, message.force, run.limits)) is not None:
+            run.hold(*problem)
+        forces[i] = message.force
+    return forces
+
+
+def _close(scenario: Scenario, run: BatchRun, index: int, runs: int, wall: float, setup: float,
+           directory: Path) -> RunResult:
+    """Close the run's bag and write its summary.json."""
+    run.bag.close()
+    stopped = run.stopped or (None if run.safe_hold is None else f'safe hold: {run.safe_hold}')
+    summary = run_summary(scenario, run.side.settings, run.side, run, run.collector, wall, setup, run.bag.count,
+                          stopped)
+    summary['batch'] = {'runs': runs, 'index': index}
+    (directory / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
+    return RunResult(directory, summary)

@@ -1,0 +1,85 @@
+"""Batched runs (catenary_sim.batch): several runs of one model advanced together, each equal to itself alone."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from catenary_sim.batch import run_batch
+from catenary_sim.cli import main
+from catenary_sim.config import with_values
+from catenary_sim.nodes.catenary import SafeHoldError
+from catenary_sim.recording import read_bag
+from catenary_sim.runner import run_in_process
+from catenary_sim.simulation import RunError, RunSettings
+from catenary_sim.units import KMH
+
+
+def _same_series(batch_directory, single_directory, pantographs):
+    batched, _ = read_bag(batch_directory)
+    alone, _ = read_bag(single_directory)
+    for index in range(pantographs):
+        a, b = batched.series(index, 1e-3), alone.series(index, 1e-3)
+        for name in ('time', 'position', 'force', 'wire_height', 'wire_velocity', 'head_height'):
+            assert np.array_equal(getattr(a, name), getattr(b, name)), name
+        assert np.array_equal(a.support_uplift, b.support_uplift)
+
+
+def test_each_batched_run_equals_the_same_run_alone(scenarios, tmp_path):
+    # Two pantographs 100 m apart at two speeds and two starts on the EN case (tension-only droppers): each
+    # run has its own speed, contact points, slack set and pantographs, and does the single run's arithmetic,
+    # so its recorded series and statistics are the single run's to the last bit.
+    scenario = scenarios['en50318_2002_like']
+    settings = [RunSettings.from_scenario(scenario, speed=250 * KMH, pantographs=2, spacing=100.0),
+                RunSettings.from_scenario(scenario, speed=300 * KMH, pantographs=2, spacing=100.0, start=20.0)]
+    batched = run_batch(scenario, settings, [tmp_path / 'batch-250', tmp_path / 'batch-300'])
+    for result, run_settings, speed in zip(batched, settings, (250, 300)):
+        alone = run_in_process(scenario, run_settings, tmp_path / f'alone-{speed}')
+        _same_series(result.directory, alone.directory, 2)
+        for ours, theirs in zip(result.summary['pantographs'], alone.summary['pantographs']):
+            assert ours == theirs
+        assert result.summary['recorded_messages'] == alone.summary['recorded_messages']
+        assert result.summary['complete'] and result.summary['batch']['runs'] == 2
+        on_disk = json.loads((result.directory / 'summary.json').read_text())
+        assert on_disk['speed_kmh'] == pytest.approx(speed)
+
+
+def test_a_safe_hold_stops_only_its_own_run(scenarios, tmp_path):
+    # A contact-force limit that the 320 km/h run breaches and the 200 km/h run does not: the fast run ends
+    # in a safe hold at the step where it would alone, the slow one runs to its end as it would alone.
+    scenario = with_values(scenarios['en50318_2002_like'], {'safety.max_contact_force': '230 N'}, 'limit 230 N')
+    slow, fast = (RunSettings.from_scenario(scenario, speed=kmh * KMH) for kmh in (200, 320))
+    results = run_batch(scenario, [slow, fast], [tmp_path / 'slow', tmp_path / 'fast'])
+    assert results[0].summary['complete'] and results[0].summary['safe_hold'] is None
+    held = results[1].summary
+    assert not held['complete'] and 'beyond the limit 230 N' in held['safe_hold']
+    with pytest.raises(SafeHoldError):
+        run_in_process(scenario, fast, tmp_path / 'fast-alone')
+    alone = json.loads((tmp_path / 'fast-alone' / 'summary.json').read_text())
+    assert held['stopped_at_step'] == alone['stopped_at_step'] and held['safe_hold'] == alone['safe_hold']
+    _same_series(tmp_path / 'fast', tmp_path / 'fast-alone', 1)
+    read_bag(tmp_path / 'slow')                       # closed and readable
+
+
+def test_runs_that_cannot_share_a_catenary_are_refused(scenarios, tmp_path):
+    scenario = scenarios['seed_tgv']
+    mixed = [RunSettings.from_scenario(scenario), RunSettings.from_scenario(scenario, pantographs=2, spacing=40.0)]
+    with pytest.raises(RunError, match='pantographs: got 1, 2; the runs of a batch share it'):
+        run_batch(scenario, mixed, [tmp_path / 'a', tmp_path / 'b'])
+    with pytest.raises(RunError, match="stepper: got 'newmark'; a batch steps its runs together"):
+        run_batch(scenario, [RunSettings.from_scenario(scenario, stepper='newmark')] * 2,
+                  [tmp_path / 'c', tmp_path / 'd'])
+    assert not any(tmp_path.iterdir())
+
+
+def test_run_with_several_speeds_writes_one_bag_per_speed(tmp_path, capsys):
+    assert main(['run', 'seed_tgv', '--speed', '200,250', '--out', str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    for kmh in (200, 250):
+        directory = tmp_path / f'seed_tgv-{kmh}kmh-central-difference'
+        summary = json.loads((directory / 'summary.json').read_text())
+        assert summary['complete'] and summary['speed_kmh'] == pytest.approx(kmh)
+        assert f'wrote {directory}' in out
+    assert main(['run', 'seed_tgv', '--speed', '200,250', '--relay', 'udp']) == 2
+    assert 'several speeds run as an offline batch' in capsys.readouterr().err
