@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from catenary_sim.analytic import rigid_wire_critical_speed
-from catenary_sim.config import Pantograph
+from catenary_sim.config import Pantograph, with_values
 from catenary_sim.pantograph import PantographDynamics
 from catenary_sim.runner import run_in_process
 from catenary_sim.simulation import RunSettings
@@ -64,9 +64,10 @@ def test_mean_contact_force_equals_the_static_uplift(scenarios, tmp_path):
 
 @pytest.fixture(scope='module')
 def pantocat_runs(scenarios, tmp_path_factory):
-    """PantoCat at 320 km/h with both steppers from the same start, two spans before the window (a
-    comparison of the numerics: the shorter run-in keeps Newmark's run to about 40 s)."""
-    scenario = scenarios['pantocat']
+    """PantoCat at 320 km/h with both steppers from the same start, two spans before the window, on 0.25 m
+    elements (a comparison of the numerics: the shorter run-in and the coarser mesh than the shipped 0.125 m
+    keep Newmark's run to about 40 s; the figures below were measured on this mesh)."""
+    scenario = with_values(scenarios['pantocat'], {'model.element_length': '0.25 m'}, '0.25 m elements')
     folder = tmp_path_factory.mktemp('pantocat')
     return {stepper: run_in_process(scenario, RunSettings.from_scenario(scenario, stepper=stepper, start=385.0),
                                     folder / stepper).summary['pantographs'][0]

@@ -34,14 +34,26 @@ def test_pantographs_start_in_the_catenary_s_static_equilibrium(scenarios, model
         assert side.start_forces[-1] == pytest.approx(scenario.pantograph.static_uplift(settings.speed), abs=1e-9)
 
 
+RUN_IN_MESHES = {'pantocat': '0.25 m'}
+"""The run-in figures (README, bench/run_in.py) were measured on PantoCat's 0.25 m mesh; it also keeps these
+runs 14× cheaper than the shipped 0.125 m. The run-in effect is the line's light damping, not the mesh's."""
+
+
+def run_in_scenario(scenarios, name: str) -> Scenario:
+    if name not in RUN_IN_MESHES:
+        return scenarios[name]
+    return with_values(scenarios[name], {'model.element_length': RUN_IN_MESHES[name]}, RUN_IN_MESHES[name])
+
+
 @pytest.fixture(scope='module')
 def shipped_runs(scenarios, tmp_path_factory):
-    """Each shipped scenario as shipped (from its first support): pantograph 0's statistics and series."""
+    """Each scenario from its first support (PantoCat on RUN_IN_MESHES): pantograph 0's statistics and
+    series."""
     cache = {}
 
     def run(name: str):
         if name not in cache:
-            scenario = scenarios[name]
+            scenario = run_in_scenario(scenarios, name)
             result = run_in_process(scenario, RunSettings.from_scenario(scenario),
                                     tmp_path_factory.mktemp(name) / 'bag')
             collector, _ = read_bag(result.directory)
@@ -67,7 +79,7 @@ def test_the_mean_force_follows_the_mean_head_height(scenarios, shipped_runs):
     # the static law about the working height: Fm = F0 − (mean head height − working height) / Σ(1/k_i),
     # the springs in series. Within 0.5 % of Fm (what remains is m·Δv/T and c·Δz/T over the window).
     for name in ('pantocat', 'en50318_2002_like'):
-        scenario = scenarios[name]
+        scenario = run_in_scenario(scenarios, name)
         statistics, series = shipped_runs(name)
         config, speed = scenario.pantograph, scenario.train.speed
         start, end = scenario.line.analysis_window
@@ -86,7 +98,7 @@ def test_two_more_spans_of_run_in_leave_the_window_s_sigma(scenarios, shipped_ru
     # any run-in up to 17 spans: the lightly damped line builds up its wave field over many spans (README,
     # bench/run_in.py). seed_tgv's one-span window moves by ±11 % (strings, rigid droppers, loss of
     # contact), which the README says instead of a test.
-    scenario = scenarios[name]
+    scenario = run_in_scenario(scenarios, name)
     shipped, _ = shipped_runs(name)
     longer = _window_statistics(with_longer_run_in(scenario, 2), tmp_path / 'longer')
     assert longer['std_N'] == pytest.approx(shipped['std_N'], rel=tolerance)
