@@ -96,6 +96,7 @@ class ContactPoints:
         self.reduced_of_full = self.reduced_index(model)
         self._wire = (model.element.kind, self._x, self._local, k, self.reduced_of_full, model.form.heights)
         """The compiled interpolation's description of the contact wire."""
+        self._node_dofs: dict[int, tuple[IntArray, tuple[IntArray, NDArray[np.bool_]]]] = {}
 
     @staticmethod
     def reduced_index(model: CatenaryModel) -> IntArray:
@@ -122,9 +123,16 @@ class ContactPoints:
 
     def node_dofs(self, nodes: IntArray) -> tuple[IntArray, NDArray[np.bool_]]:
         """The reduced DOFs of the contact wire's vertical displacement at mesh nodes (0 where fixed), and
-        which are fixed."""
+        which are fixed. Kept for the last few node arrays asked for (the same ones every step)."""
+        known = self._node_dofs.get(id(nodes))
+        if known is not None and known[0] is nodes:
+            return known[1]
         reduced = self.reduced_of_full[self.model.dofs(CONTACT, nodes)]
-        return np.maximum(reduced, 0), reduced < 0
+        result = np.maximum(reduced, 0), reduced < 0
+        if len(self._node_dofs) >= 8:
+            self._node_dofs.clear()
+        self._node_dofs[id(nodes)] = (nodes, result)
+        return result
 
     def _refuse(self, positions: Array, outside: int) -> None:
         if outside >= 0:

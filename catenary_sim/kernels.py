@@ -85,21 +85,88 @@ def _outside(rows, columns, values, x, pad, out):
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
-def _banded_row(i, band, x, left, right):
-    """Row i of A·x in CSR's order: the sum of the entries left of the band (``left[i]``), the band's seven
-    diagonals in order (x padded with HALF_WIDTH zeros at each end: x[i + d] is entry i + d − HALF_WIDTH)
-    and the sum of those right of it."""
-    return ((((((((left[i] + band[0, i] * x[i]) + band[1, i] * x[i + 1]) + band[2, i] * x[i + 2])
+def _banded_row(i, band, x, before, after):
+    """Row i of A·x in CSR's order: ``before`` (the sum of the row's entries left of the band), the band's
+    seven diagonals in order (x padded with HALF_WIDTH zeros at each end: x[i + d] is entry i + d − HALF_WIDTH)
+    and ``after`` (the sum of those right of it)."""
+    return ((((((((before + band[0, i] * x[i]) + band[1, i] * x[i + 1]) + band[2, i] * x[i + 2])
                + band[3, i] * x[i + 3]) + band[4, i] * x[i + 4]) + band[5, i] * x[i + 5])
-             + band[6, i] * x[i + 6]) + right[i])
+             + band[6, i] * x[i + 6]) + after)
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
-def _acceleration(i, band, w, left, right, load, correction, damped, v, alpha_mass, inverse_mass):
-    """DOF i's acceleration M⁻¹ (f − ((K w + αm v) + C_d v) + g) (m/s²), with w = u + βv, the load f, the
-    discrete dampers' force C_d v (``damped``) and the springs' correction g (N)."""
-    return (load[i] - ((_banded_row(i, band, w, left, right) + v[i] * alpha_mass[i]) + damped[i])
-            + correction[i]) * inverse_mass[i]
+def _acceleration(i, band, w, before, after, load, correction, damped, v, alpha_mass, inverse_mass):
+    """DOF i's acceleration M⁻¹ (f − ((K w + αm v) + C_d v) + g) (m/s²), with w = u + βv: the row's far
+    sums (``before``, ``after``), its load f, the discrete dampers' force C_d v (``damped``) and the springs'
+    correction g (N) given; a row with none of them passes zeros, which leave the sum exact."""
+    return (load - ((_banded_row(i, band, w, before, after) + v * alpha_mass) + damped) + correction) \
+        * inverse_mass
+
+
+@numba.njit(cache=True, nogil=True, inline='always')
+def _leapfrog(i, acceleration, u, v, a, u_old, v_old, a_old, target, dt, half, beta):
+    """Central differences' update of DOF i from its state at the sub-step's start and its acceleration
+    (v̂_n → v_{n−1/2} → v_{n+1/2} → v̂_{n+1}); the next w = u + βv into ``target`` (padded)."""
+    velocity = v_old + a_old * -half
+    velocity = velocity + acceleration * dt
+    u[i] = u_old + velocity * dt
+    v[i] = velocity + acceleration * half
+    a[i] = acceleration
+    target[HALF_WIDTH + i] = v[i] * beta + u[i]
+
+
+@numba.njit(cache=True, nogil=True, inline='always')
+def _forward_euler(i, acceleration, u, v, a, u_old, v_old, a_old, target, dt, half, beta):
+    """Forward Euler's update of DOF i (as ``_leapfrog``)."""
+    u[i] = u_old + dt * v_old
+    v[i] = v_old + dt * acceleration
+    a[i] = acceleration
+    target[HALF_WIDTH + i] = v[i] * beta + u[i]
+
+
+@numba.njit(cache=True, nogil=True, inline='always')
+def _symplectic_euler(i, acceleration, u, v, a, u_old, v_old, a_old, target, dt, half, beta):
+    """Symplectic Euler's update of DOF i (as ``_leapfrog``)."""
+    v[i] = v_old + dt * acceleration
+    u[i] = u_old + dt * v[i]
+    a[i] = acceleration
+    target[HALF_WIDTH + i] = v[i] * beta + u[i]
+
+
+@numba.njit(cache=True, nogil=True, inline='always')
+def _band_only(i, band, source, v, alpha_mass, inverse_mass):
+    """DOF i's acceleration (m/s²) when its row has nothing beyond the band."""
+    return _acceleration(i, band, source, 0.0, 0.0, 0.0, 0.0, 0.0, v[i], alpha_mass[i], inverse_mass[i])
+
+
+@numba.njit(cache=True, nogil=True)
+def _sweep(scheme, n, band, source, target, u, v, a, alpha_mass, inverse_mass, special_dofs, saved, rows, dt,
+           half, beta):
+    """One pass over the DOFs treating every row as band only (acceleration, the scheme's update, the next
+    w), one loop per scheme that the compiler vectorises across rows; then the special rows updated again
+    from their saved state and exact acceleration (``saved``: u, v, a and acceleration of each of the first
+    ``rows`` of ``special_dofs``)."""
+    if scheme == CENTRAL_DIFFERENCE:
+        for i in range(n):
+            _leapfrog(i, _band_only(i, band, source, v, alpha_mass, inverse_mass), u, v, a, u[i], v[i], a[i],
+                      target, dt, half, beta)
+        for j in range(rows):
+            _leapfrog(special_dofs[j], saved[3, j], u, v, a, saved[0, j], saved[1, j], saved[2, j], target, dt,
+                      half, beta)
+    elif scheme == FORWARD_EULER:
+        for i in range(n):
+            _forward_euler(i, _band_only(i, band, source, v, alpha_mass, inverse_mass), u, v, a, u[i], v[i],
+                           a[i], target, dt, half, beta)
+        for j in range(rows):
+            _forward_euler(special_dofs[j], saved[3, j], u, v, a, saved[0, j], saved[1, j], saved[2, j], target,
+                           dt, half, beta)
+    else:
+        for i in range(n):
+            _symplectic_euler(i, _band_only(i, band, source, v, alpha_mass, inverse_mass), u, v, a, u[i], v[i],
+                              a[i], target, dt, half, beta)
+        for j in range(rows):
+            _symplectic_euler(special_dofs[j], saved[3, j], u, v, a, saved[0, j], saved[1, j], saved[2, j],
+                              target, dt, half, beta)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -114,14 +181,14 @@ def banded_product(band, left_rows, left_columns, left_values, right_rows, right
         _outside(left_rows, left_columns, left_values, padded, HALF_WIDTH, left)
         _outside(right_rows, right_columns, right_values, padded, HALF_WIDTH, right)
         for i in range(n):
-            out[r, i] = _banded_row(i, band, padded, left, right)
+            out[r, i] = _banded_row(i, band, padded, left[i], right[i])
 
 
 @numba.njit(cache=True, nogil=True)
 def explicit_substeps(scheme, dt, band, left_rows, left_columns, left_values, right_rows, right_columns,
                       right_values, beta, alpha_mass, inverse_mass, damper_pointers, damper_columns, damper_values,
-                      upper, lower, spring_stiffness, spring_preload, spring_damping, point_dofs, point_weights,
-                      forces, u, v, a, work, scratch):
+                      upper, lower, spring_stiffness, spring_preload, spring_damping, special, point_dofs,
+                      point_weights, forces, u, v, a, work, scratch, saved):
     """Advance the runs' states (u, v, a) (m, m/s, m/s²; runs × DOFs) by ``point_dofs.shape[0]`` sub-steps
     of ``dt`` (s) of ``scheme``.
 
@@ -129,11 +196,17 @@ def explicit_substeps(scheme, dt, band, left_rows, left_columns, left_values, ri
     C_d (N·s/m) as CSR arrays (pointers, columns, values; none: one zero pointer per row and one more); the
     tension-only springs (upper, lower DOFs, k N/m, P N, c N·s/m; none: empty arrays; a DOF belongs to at
     most one); ``point_dofs``/``point_weights`` (sub-steps × runs × points × weights): where and how each
-    point's force ``forces[s, r, p]`` (N) acts in sub-step s. Scratch: ``work`` (2 × DOFs + 2·HALF_WIDTH;
-    its padding zero) and ``scratch`` (5 × DOFs: the load, the springs' correction, the sums left and right
-    of the band and the dampers' force; the first four zero on entry and on exit).
+    point's force ``forces[s, r, p]`` (N) acts in sub-step s; ``special``: every row with entries outside
+    the band, a spring or a damper. Scratch: ``work`` (2 × DOFs + 2·HALF_WIDTH; its padding zero),
+    ``scratch`` (5 × DOFs: the load, the springs' correction, the sums left and right of the band and the
+    dampers' force; the first four zero on entry and on exit) and ``saved`` (4 × at least the special rows
+    and the points' weights).
     """
     substeps, runs, points, width = point_dofs.shape
+    rows = special.shape[0] + points * width
+    if saved.shape[1] < rows:
+        raise ValueError('explicit_substeps: the scratch for saved rows is too small for the points')
+    special_dofs = np.empty(rows, dtype=np.int64)
     n = u.shape[1]
     pad = HALF_WIDTH
     half = 0.5 * dt
@@ -161,33 +234,17 @@ def explicit_substeps(scheme, dt, band, left_rows, left_columns, left_values, ri
                 for e in range(damper_pointers[i], damper_pointers[i + 1]):
                     total += damper_values[e] * vv[damper_columns[e]]
                 damped[i] = total
-            # one pass over the DOFs: the acceleration, the scheme's update and the next w = u + βv
-            if scheme == CENTRAL_DIFFERENCE:            # leapfrog: v̂_n → v_{n−1/2} → v_{n+1/2} → v̂_{n+1}
-                for i in range(n):
-                    acceleration = _acceleration(i, band, source, left, right, load, correction, damped, vv,
-                                                 alpha_mass, inverse_mass)
-                    velocity = vv[i] + aa[i] * -half
-                    velocity = velocity + acceleration * dt
-                    uu[i] = uu[i] + velocity * dt
-                    vv[i] = velocity + acceleration * half
-                    aa[i] = acceleration
-                    target[pad + i] = vv[i] * beta + uu[i]
-            elif scheme == FORWARD_EULER:
-                for i in range(n):
-                    acceleration = _acceleration(i, band, source, left, right, load, correction, damped, vv,
-                                                 alpha_mass, inverse_mass)
-                    uu[i] = uu[i] + dt * vv[i]
-                    vv[i] = vv[i] + dt * acceleration
-                    aa[i] = acceleration
-                    target[pad + i] = vv[i] * beta + uu[i]
-            else:
-                for i in range(n):
-                    acceleration = _acceleration(i, band, source, left, right, load, correction, damped, vv,
-                                                 alpha_mass, inverse_mass)
-                    vv[i] = vv[i] + dt * acceleration
-                    uu[i] = uu[i] + dt * vv[i]
-                    aa[i] = acceleration
-                    target[pad + i] = vv[i] * beta + uu[i]
+            # the rows that carry more than the band (far entries, springs, dampers, loads): their exact
+            # accelerations and their state before the pass, which treats every row as band only
+            for j in range(rows):
+                i = special[j] if j < special.shape[0] else point_dofs[s, r, (j - special.shape[0]) // width,
+                                                                     (j - special.shape[0]) % width]
+                special_dofs[j] = i
+                saved[0, j], saved[1, j], saved[2, j] = uu[i], vv[i], aa[i]
+                saved[3, j] = _acceleration(i, band, source, left[i], right[i], load[i], correction[i],
+                                            damped[i], vv[i], alpha_mass[i], inverse_mass[i])
+            _sweep(scheme, n, band, source, target, uu, vv, aa, alpha_mass, inverse_mass, special_dofs, saved,
+                   rows, dt, half, beta)
             for p in range(points):
                 for w in range(width):
                     load[point_dofs[s, r, p, w]] = 0.0

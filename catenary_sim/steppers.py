@@ -263,6 +263,10 @@ class Stepper:
         return spla.spsolve(self.system.mass.tocsc(), self._net_force(u, v, force))
 
 
+MAX_POINT_WEIGHTS = 256
+"""Point loads × interpolation weights per run that one compiled call takes (64 pantographs on beams)."""
+
+
 @dataclass
 class ExplicitStepper(Stepper):
     """Shared part of the explicit schemes: lumped mass, the stability check, and the compiled sub-steps.
@@ -289,10 +293,14 @@ class ExplicitStepper(Stepper):
                                  springs.stiffness, springs.preload, springs.damping)
             size = self.system.size
             dampers = sp.csr_matrix((size, size)) if self.system.damping is None else sp.csr_matrix(self.system.damping)
-            self._kernel_system = (*BandedMatrix.from_sparse(self.system.stiffness).arrays(), float(self.system.beta),
-                                   self._alpha_mass, self._inverse_mass, dampers.indptr.astype(np.int64),
-                                   dampers.indices.astype(np.int64), dampers.data, *spring_arrays)
-            self._kernel_scratch = (np.zeros((2, size + 2 * HALF_WIDTH)), np.zeros((5, size)))
+            banded = BandedMatrix.from_sparse(self.system.stiffness)
+            special = np.unique(np.concatenate([banded.left[0], banded.right[0], spring_arrays[0], spring_arrays[1],
+                                                np.flatnonzero(np.diff(dampers.indptr))])).astype(np.int64)
+            self._kernel_system = (*banded.arrays(), float(self.system.beta), self._alpha_mass, self._inverse_mass,
+                                   dampers.indptr.astype(np.int64), dampers.indices.astype(np.int64), dampers.data,
+                                   *spring_arrays, special)
+            self._kernel_scratch = (np.zeros((2, size + 2 * HALF_WIDTH)), np.zeros((5, size)),
+                                    np.zeros((4, len(special) + MAX_POINT_WEIGHTS)))
         if self.check_stability:
             limit = stable_step(self.system, self.name)
             if self.dt > limit:
@@ -316,8 +324,9 @@ class ExplicitStepper(Stepper):
         in place by ``len(point_dofs)`` steps, run r's point p loaded in step s with ``forces[s, r, p]`` (N)
         on DOFs ``point_dofs[s, r, p]`` with weights ``point_weights[s, r, p]``. The stepper's own state is
         not touched. Each run gets the same arithmetic as if it were alone."""
+        work, scratch, saved = self._kernel_scratch
         explicit_substeps(SCHEME_CODES[self.name], self.dt, *self._kernel_system, point_dofs, point_weights,
-                          np.ascontiguousarray(forces, dtype=float), u, v, a, *self._kernel_scratch)
+                          np.ascontiguousarray(forces, dtype=float), u, v, a, work, scratch, saved)
 
     def _add_mass_damping(self, v: Array, net: Array) -> None:
         np.multiply(v, self._alpha_mass, out=self._work)
