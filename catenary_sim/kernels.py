@@ -43,12 +43,14 @@ A fixed width lets the compiler unroll a row's band and vectorise the pass acros
 
 @dataclass(frozen=True)
 class BandedMatrix:
-    """A square sparse matrix as a band of 2·HALF_WIDTH + 1 dense diagonals plus the entries outside it
-    (N/m for K).
+    """A symmetric sparse matrix (N/m for K) as its band of 2·HALF_WIDTH + 1 diagonals, stored once (the
+    main and the upper ones: row i reads its lower terms where the rows above hold them), plus the entries
+    outside the band.
 
-    ``band[d, i]`` = A[i, i + d − HALF_WIDTH] (zero where that lies outside the matrix or holds no entry);
-    the entries outside the band as coordinate lists (rows, columns, values) left and right of it, sorted
-    by row, then column."""
+    ``band[k, HALF_WIDTH + i]`` = A[i, i + k] for k = 0 … HALF_WIDTH (zero where that lies outside the matrix
+    or holds no entry; the first HALF_WIDTH columns are padding), so A[i, i − k] = ``band[k, HALF_WIDTH + i −
+    k]``; the entries outside the band as coordinate lists (rows, columns, values) left and right of it,
+    sorted by row, then column."""
 
     band: NDArray[np.float64]
     left: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]
@@ -56,14 +58,18 @@ class BandedMatrix:
 
     @classmethod
     def from_sparse(cls, matrix: sp.spmatrix) -> BandedMatrix:
+        """``matrix`` split into band and far entries; refuses one that is not exactly symmetric (the
+        stiffness matrices are, to the last bit: each entry pair is assembled from the same terms)."""
         csr = sp.csr_matrix(matrix)
         csr.sum_duplicates()
         csr.sort_indices()
+        if (csr != csr.T).nnz:
+            raise ValueError('BandedMatrix: the matrix is not exactly symmetric')
         n = csr.shape[0]
-        band = np.zeros((2 * HALF_WIDTH + 1, n))
-        for d, offset in enumerate(range(-HALF_WIDTH, HALF_WIDTH + 1)):
-            diagonal = csr.diagonal(offset)
-            band[d, max(0, -offset):max(0, -offset) + len(diagonal)] = diagonal
+        band = np.zeros((HALF_WIDTH + 1, HALF_WIDTH + n))
+        for k in range(HALF_WIDTH + 1):
+            diagonal = csr.diagonal(k)
+            band[k, HALF_WIDTH:HALF_WIDTH + len(diagonal)] = diagonal
         coo = csr.tocoo()                                       # CSR order: by row, then column
         rows, columns = coo.row.astype(np.int64), coo.col.astype(np.int64)
         outside = np.abs(columns - rows) > HALF_WIDTH
@@ -87,11 +93,12 @@ def _outside(rows, columns, values, x, pad, out):
 @numba.njit(cache=True, nogil=True, inline='always')
 def _banded_row(i, band, x, before, after):
     """Row i of A·x in CSR's order: ``before`` (the sum of the row's entries left of the band), the band's
-    seven diagonals in order (x padded with HALF_WIDTH zeros at each end: x[i + d] is entry i + d − HALF_WIDTH)
-    and ``after`` (the sum of those right of it)."""
-    return ((((((((before + band[0, i] * x[i]) + band[1, i] * x[i + 1]) + band[2, i] * x[i + 2])
-               + band[3, i] * x[i + 3]) + band[4, i] * x[i + 4]) + band[5, i] * x[i + 5])
-             + band[6, i] * x[i + 6]) + after)
+    seven terms in column order (x padded with HALF_WIDTH zeros at each end: x[i + d] is entry
+    i + d − HALF_WIDTH) and ``after`` (the sum of those right of it)."""
+    j = i + HALF_WIDTH
+    return ((((((((before + band[3, j - 3] * x[i]) + band[2, j - 2] * x[i + 1]) + band[1, j - 1] * x[i + 2])
+               + band[0, j] * x[i + 3]) + band[1, j] * x[i + 4]) + band[2, j] * x[i + 5])
+             + band[3, j] * x[i + 6]) + after)
 
 
 @numba.njit(cache=True, nogil=True, inline='always')

@@ -26,18 +26,23 @@ def test_banded_product_equals_scipy_s(models, name):
     exact = np.setdiff1d(np.arange(x.shape[1]), rows_summed_apart)
     assert np.array_equal(out[:, exact], expected[:, exact])
     assert np.abs(out - expected).max() <= 1e-15 * np.abs(expected).max()
-    assert len(banded.left[0]) + len(banded.right[0]) + np.count_nonzero(banded.band) == stiffness.nnz
+    in_band = np.count_nonzero(banded.band[0]) + 2 * np.count_nonzero(banded.band[1:])     # stored once
+    assert len(banded.left[0]) + len(banded.right[0]) + in_band == stiffness.nnz
 
 
-def test_banded_matrix_holds_any_sparse_matrix():
-    # A random pattern with no band to speak of: nearly every entry lands outside the band and is summed in
-    # row order too, so the product is scipy's up to round-off (1e-13, about 500 ulp for rows of ~16 terms).
-    matrix = sp.random(300, 300, density=0.05, random_state=2, format='csr') + sp.eye(300)
+def test_banded_matrix_holds_any_symmetric_sparse_matrix():
+    # A random symmetric pattern with no band to speak of: nearly every entry lands outside the band and is
+    # summed in row order too, so the product is scipy's up to round-off (1e-13, about 500 ulp for rows of
+    # ~30 terms). A matrix that is not exactly symmetric is refused (the band is stored once).
+    matrix = sp.random(300, 300, density=0.05, random_state=2, format='csr')
+    matrix = matrix + matrix.T + sp.eye(300)
     banded = BandedMatrix.from_sparse(matrix)
     x = np.random.default_rng(3).standard_normal((1, 300))
     out = np.empty_like(x)
     banded_product(*banded.arrays(), x, out)
     assert np.allclose(out, (matrix @ x.T).T, rtol=1e-13, atol=1e-13)
+    with pytest.raises(ValueError, match='not exactly symmetric'):
+        BandedMatrix.from_sparse(matrix + sp.csr_matrix(([1e-9], ([0], [5])), shape=(300, 300)))
 
 
 @pytest.mark.parametrize('scheme', EXPLICIT)
