@@ -9,10 +9,13 @@ exchange step) it prints:
 - set-up time (model, form finding, stable step, static start) as a run reports it;
 - the whole run's wall time recorded to a bag (lock-stepped in-process nodes, ``catenary-sim run``) and
   without a recorder (the monolithic exchange loop), the recorder's share, and the real-time factor;
-- the first-call compilation of the kernel in a fresh process with an empty cache, and the cached load.
+- the first-call compilation of the kernel in a fresh process with an empty cache, and the cached load;
+- batched throughput (catenary_sim.batch): runs per minute of batches of 8 and 32 runs of a case, each
+  recorded, against the same run alone (``--batch-cases``; PantoCat's 0.125 m mesh is left out by default:
+  a batch of 8 takes about 8 minutes).
 Each measurement runs in a fresh process.
 
-    python bench/bench_speed.py [--cases pantocat pantocat:0.25 ...]
+    python bench/bench_speed.py [--cases pantocat pantocat:0.25 ...] [--batch-cases en50318_2002_like ...]
 """
 from __future__ import annotations
 
@@ -28,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from catenary_sim.batch import run_batch
 from catenary_sim.config import Scenario, load_scenario, with_values
 from catenary_sim.dynamics import CatenaryDynamics
 from catenary_sim.model import build_model
@@ -99,6 +103,17 @@ def whole_run(case: str, record: bool) -> dict:
             'steps': side.steps}
 
 
+def batch_throughput(case: str, runs: int) -> dict:
+    """Runs per minute of a batch of ``runs`` recorded runs of the case (its own settings)."""
+    scenario = case_scenario(case)
+    settings = RunSettings.from_scenario(scenario)
+    with tempfile.TemporaryDirectory() as folder:
+        began = time.perf_counter()
+        run_batch(scenario, [settings] * runs, [Path(folder) / f'run{i}' for i in range(runs)])
+        wall = time.perf_counter() - began
+    return {'runs_per_minute': 60.0 * runs / wall, 'wall_s': wall}
+
+
 def compilation() -> dict:
     """Seconds to the first compiled sub-step with an empty cache, and with the cache just written."""
     code = ('import time, numpy as np; t = time.perf_counter(); '
@@ -117,6 +132,8 @@ def compilation() -> dict:
 
 
 def measure(what: str, name: str) -> dict:
+    if what.startswith('batch'):
+        return batch_throughput(name, int(what.removeprefix('batch')))
     return {'kernel': lambda: substep_cost(name, True), 'reference': lambda: substep_cost(name, False),
             'recorded': lambda: whole_run(name, True), 'bare': lambda: whole_run(name, False),
             'compilation': compilation}[what]()
@@ -132,6 +149,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--cases', nargs='+', default=['seed_tgv', 'pantocat', 'pantocat:0.25', 'en50318_2002_like'],
                         help='shipped scenarios, or SCENARIO:ELEMENT_LENGTH (m) for another mesh')
+    parser.add_argument('--batch-cases', nargs='*', default=['seed_tgv', 'pantocat:0.25', 'en50318_2002_like'],
+                        help='cases whose batched throughput is measured')
+    parser.add_argument('--batch-sizes', nargs='+', type=int, default=[8, 32])
     parser.add_argument('--one', nargs=2, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.one:
@@ -152,6 +172,18 @@ def main() -> None:
               f"{reference['us'] / kernel['us']:.1f} | {kernel['kernel_ns_per_dof_step']:.2f} | "
               f"{recorded['setup_s']:.2f} | {recorded['wall_s']:.2f} | {bare['wall_s']:.2f} | {share:+.0%} | "
               f"{factor:.2f} |", flush=True)
+    if not args.batch_cases:
+        return
+    print('\n| case | alone [runs/min] | ' + ' | '.join(f'batch of {n} [runs/min] (× alone)' for n in args.batch_sizes)
+          + ' |')
+    print('|---|---|' + '---|' * len(args.batch_sizes))
+    for name in args.batch_cases:
+        alone = 60.0 / fresh('recorded', name)['wall_s']
+        cells = []
+        for size in args.batch_sizes:
+            batched = fresh(f'batch{size}', name)['runs_per_minute']
+            cells.append(f'{batched:.1f} (×{batched / alone:.2f})')
+        print(f"| {name} | {alone:.1f} | " + ' | '.join(cells) + ' |', flush=True)
 
 
 if __name__ == '__main__':

@@ -83,12 +83,17 @@ def record_run(scenario: Scenario, settings: RunSettings, directory: Path, trans
     custom = {SCENARIO_KEY: scenario.source_text, SETTINGS_KEY: json.dumps(dataclasses.asdict(settings))}
     stopped: str | None = None
     failure: Exception | None = None
-    with BagRecorder(directory, custom) as bag:
-        def record(topic: str, msgtype: str, message: Any, stamp_ns: int) -> None:
-            bag.write(topic, msgtype, message, stamp_ns)
-            collector.add(topic, message)
+    bags: list[BagRecorder] = []
 
-        node = CatenaryNode(side, transport, record, real_time=real_time)
+    def record(topic: str, msgtype: str, message: Any, stamp_ns: int) -> None:
+        bags[0].write(topic, msgtype, message, stamp_ns)
+        collector.add(topic, message)
+
+    # the node before the bag: an interrupt while it is made (DDS entities, tens of ms to seconds on a busy
+    # machine) leaves no bag without a summary behind
+    node = CatenaryNode(side, transport, record, real_time=real_time)
+    with BagRecorder(directory, custom) as bag:
+        bags.append(bag)
         setup = time.perf_counter() - started
         try:
             drive(node, transport, progress)

@@ -6,7 +6,7 @@ import os
 
 import pytest
 
-from catenary_sim.config import Scenario, load_scenario
+from catenary_sim.config import Scenario, load_scenario, with_values
 from catenary_sim.model import CatenaryModel, build_model
 
 
@@ -18,6 +18,12 @@ def scenarios() -> dict[str, Scenario]:
 @pytest.fixture(scope='session')
 def models(scenarios) -> dict[str, CatenaryModel]:
     return {name: build_model(s) for name, s in scenarios.items()}
+
+
+def on_mesh(scenario: Scenario, element_length: str) -> Scenario:
+    """The scenario on another mesh (e.g. '0.25 m'): for tests of numerics whose figures were measured on
+    it, and which need not pay the shipped mesh's cost."""
+    return with_values(scenario, {'model.element_length': element_length}, f'{element_length} elements')
 
 
 def with_spans(scenario: Scenario, spans: int) -> Scenario:

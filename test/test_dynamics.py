@@ -99,8 +99,9 @@ def test_kinematic_contact_is_refused_on_a_flexible_catenary(scenarios, tmp_path
     # force from the wire's last acceleration comes back amplified by m_head / m_node ≈ 40 every step
     from catenary_sim.simulation import RunError
     scenario = scenarios['seed_tgv']
-    with pytest.raises(RunError, match=r"contact: 'kinematic' .* unstable .* the head \(10 kg\) rides on "
-                                       r'contact-wire nodes of 0.25 kg'):
+    node = scenario.contact_wire.linear_mass * scenario.discretisation.element_length      # kg
+    with pytest.raises(RunError, match=rf"contact: 'kinematic' .* unstable .* the head \(10 kg\) rides on "
+                                       rf'contact-wire nodes of {node:.2g} kg'):
         run_in_process(scenario, RunSettings.from_scenario(scenario, contact='kinematic'), tmp_path / 'k')
 
 

@@ -16,7 +16,7 @@ from catenary_sim.model import build_model
 from catenary_sim.simulation import CatenarySide, RunSettings, exchange, make_pantographs
 from catenary_sim.statistics import low_pass
 from catenary_sim.steppers import SecondOrderSystem, make_stepper
-from conftest import with_spans
+from conftest import on_mesh, with_spans
 
 LENGTH, TENSION, DENSITY = 60.0, 20e3, 1.35
 
@@ -53,8 +53,9 @@ def test_modal_response_converges_to_direct_integration(scenarios):
     # A constant force (P0) moving along the central span at 250 km/h, linear catenary, lumped mass as the
     # direct integration uses. The error must fall as modes are added and drop below 1 % with enough of them
     # (measured on this 3-span line: 6.4 %, 1.9 %, 0.46 % and 0.02 % with the modes below 20, 50, 100 Hz
-    # and all of them; on the 5-span seed_tgv, 1 % needs the 995 modes below 75 Hz).
-    scenario = with_spans(scenarios['seed_tgv'], 3)
+    # and all of them; on the 5-span seed_tgv, 1 % needs the 995 modes below 75 Hz). On 0.25 m strings, where
+    # these figures were measured: the shipped 0.125 m has twice the modes below each frequency to compute.
+    scenario = with_spans(on_mesh(scenarios['seed_tgv'], '0.25 m'), 3)
     model, modes = catenary_modes(scenario, fmax=200.0, mass='lumped')
     counts = [int(np.searchsorted(modes.frequencies, f, side='right')) for f in (20, 50, 100)] + [modes.count]
     speed = scenario.train.speed
@@ -93,8 +94,9 @@ def _contact_sigma(scenario, settings) -> float:
 def test_modal_stepper_reproduces_central_differences_in_a_linear_case(scenarios):
     # seed_tgv (rigid droppers: a linear catenary) at 150 km/h, where the pantograph never leaves the wire:
     # with the modes below 100 Hz the modal run's σ must be within 1 % of the central-difference run's
-    # (the issue's 1 %; the truncated modes and the two schemes' time errors are what remains).
-    scenario = with_spans(scenarios['seed_tgv'], 3)
+    # (the issue's 1 %; the truncated modes and the two schemes' time errors are what remains). On 0.25 m
+    # strings, half the shipped mesh's modes to compute.
+    scenario = with_spans(on_mesh(scenarios['seed_tgv'], '0.25 m'), 3)
     base = RunSettings.from_scenario(scenario, speed=150 / 3.6)
     direct = _contact_sigma(scenario, base)
     modal = _contact_sigma(scenario, RunSettings.from_scenario(scenario, speed=150 / 3.6, stepper='modal',

@@ -130,7 +130,8 @@ def test_bad_run_settings_are_refused(scenarios, overrides, message):
 def test_an_unstable_catenary_step_is_refused(scenarios):
     scenario = scenarios['seed_tgv']
     settings = RunSettings.from_scenario(scenario, exchange_step=0.004, catenary_time_step=0.004)
-    with pytest.raises(StepError, match='stable on this model only below 0.002'):
+    with pytest.raises(StepError, match=r'got 0.004 s; the central-difference scheme is stable on this model only '
+                                        r'below 0\.00\d+ s'):
         CatenarySide(build_model(scenario), settings)
 
 

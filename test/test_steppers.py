@@ -8,16 +8,17 @@ import scipy.sparse as sp
 from catenary_sim.model import build_model
 from catenary_sim.statics import StaticSolver
 from catenary_sim.steppers import SecondOrderSystem, StepError, make_stepper, stable_step
-from conftest import with_spans
+from conftest import on_mesh, with_spans
 
 DURATION = 0.1  # s of free vibration
 
 
 @pytest.fixture(scope='module')
 def released_catenary(scenarios):
-    """A 3-span seed_tgv catenary (linear: rigid droppers), released from its static deflection under 200 N
-    at mid-span of the central span; returns the system, the initial state and the read-out row."""
-    model = build_model(with_spans(scenarios['seed_tgv'], 3))
+    """A 3-span seed_tgv catenary (linear: rigid droppers) on 0.25 m strings (the steps below are chosen for
+    its 1 ms stable step), released from its static deflection under 200 N at mid-span of the central span;
+    returns the system, the initial state and the read-out row."""
+    model = build_model(with_spans(on_mesh(scenarios['seed_tgv'], '0.25 m'), 3))
     damping = model.scenario.damping
     system = SecondOrderSystem(model.mass, model.stiffness, damping.rayleigh_alpha, damping.rayleigh_beta)
     readout = model.contact_wire_operator([1.5 * model.scenario.line.span_length])

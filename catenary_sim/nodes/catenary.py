@@ -147,7 +147,9 @@ class CatenaryMessages:
         self._exchange_ns = side.exchange_ns
         self.support_nodes = mesh.interior_supports
         grid = np.arange(0.0, mesh.x[-1] + snapshot_spacing / 2, snapshot_spacing)
-        self.snapshot_nodes = np.unique(np.abs(mesh.x[None, :] - grid[:, None]).argmin(axis=1))
+        after = np.clip(np.searchsorted(mesh.x, grid), 1, len(mesh.x) - 1)       # the node nearest each point
+        nearest = np.where(grid - mesh.x[after - 1] <= mesh.x[after] - grid, after - 1, after)
+        self.snapshot_nodes = np.unique(nearest)
         self._node_positions = {'/catenary/supports': mesh.x[self.support_nodes].astype(float),
                                 '/catenary/state': mesh.x[self.snapshot_nodes].astype(float)}
         self._snapshot_every = max(1, round(snapshot_period / side.settings.exchange_step))
