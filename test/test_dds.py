@@ -217,13 +217,20 @@ def test_stale_early_and_duplicate_messages_over_dds_are_dropped(scenarios, tmp_
         assert np.array_equal(over_dds.series(i, 1e-3).force, clean.series(i, 1e-3).force)
 
 
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_launch_command_and_ctrl_c(tmp_path):
     # catenary-sim launch starts the node processes over DDS; a terminal's Ctrl-C (SIGINT to the whole
     # process group) stops all of them, the catenary node leaving a closed bag and a summary saying so.
+    # SIGINT's disposition is restored in the launcher: a shell without job control starts background jobs
+    # (a suite run with `&`) with SIGINT ignored, which every process inherits, and Python then never turns
+    # it into KeyboardInterrupt.
     out = tmp_path / 'launched'
     launcher = subprocess.Popen([sys.executable, '-m', 'catenary_sim', 'launch', 'pantocat', '--domain', str(BASE + 9),
                                  '--out', str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                start_new_session=True)
+                                start_new_session=True, preexec_fn=_default_sigint)
     deadline = time.monotonic() + 60
     while not out.exists() and time.monotonic() < deadline:
         time.sleep(0.05)

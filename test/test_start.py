@@ -34,9 +34,10 @@ def test_pantographs_start_in_the_catenary_s_static_equilibrium(scenarios, model
         assert side.start_forces[-1] == pytest.approx(scenario.pantograph.static_uplift(settings.speed), abs=1e-9)
 
 
-RUN_IN_MESHES = {'pantocat': '0.25 m'}
-"""The run-in figures (README, bench/run_in.py) were measured on PantoCat's 0.25 m mesh; it also keeps these
-runs 14× cheaper than the shipped 0.125 m. The run-in effect is the line's light damping, not the mesh's."""
+RUN_IN_MESHES = {'pantocat': '0.25 m', 'en50318_2002_like': '0.25 m'}
+"""The run-in figures (README, bench/run_in.py) were measured on 0.3's 0.25 m meshes, which also keep
+PantoCat's runs 14× cheaper than the shipped 0.125 m. The run-in effect is the line's light damping, not the
+mesh's."""
 
 
 def run_in_scenario(scenarios, name: str) -> Scenario:
@@ -47,8 +48,7 @@ def run_in_scenario(scenarios, name: str) -> Scenario:
 
 @pytest.fixture(scope='module')
 def shipped_runs(scenarios, tmp_path_factory):
-    """Each scenario from its first support (PantoCat on RUN_IN_MESHES): pantograph 0's statistics and
-    series."""
+    """Each scenario from its first support (on RUN_IN_MESHES): pantograph 0's statistics and series."""
     cache = {}
 
     def run(name: str):
