@@ -147,7 +147,7 @@ def fresh(what: str, name: str = '') -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--cases', nargs='+', default=['seed_tgv', 'pantocat', 'pantocat:0.25', 'en50318_2002_like'],
+    parser.add_argument('--cases', nargs='*', default=['seed_tgv', 'pantocat', 'pantocat:0.25', 'en50318_2002_like'],
                         help='shipped scenarios, or SCENARIO:ELEMENT_LENGTH (m) for another mesh')
     parser.add_argument('--batch-cases', nargs='*', default=['seed_tgv', 'pantocat:0.25', 'en50318_2002_like'],
                         help='cases whose batched throughput is measured')
