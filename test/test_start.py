@@ -36,8 +36,8 @@ def test_pantographs_start_in_the_catenary_s_static_equilibrium(scenarios, model
 
 RUN_IN_MESHES = {'pantocat': '0.25 m', 'en50318_2002_like': '0.25 m'}
 """The run-in figures (README, bench/run_in.py) were measured on 0.3's 0.25 m meshes, which also keep
-PantoCat's runs 14× cheaper than the shipped 0.125 m. The run-in effect is the line's light damping, not the
-mesh's."""
+PantoCat's runs about 9× shorter than on the shipped 0.125 m. The run-in effect is the line's light damping,
+not the mesh's."""
 
 
 def run_in_scenario(scenarios, name: str) -> Scenario:
