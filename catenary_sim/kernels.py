@@ -1,21 +1,24 @@
 """Compiled kernels (numba): the explicit catenary sub-step as one pass over the DOFs, and the contact wire's
 interpolation at moving points.
 
-``explicit_substeps`` advances one or several runs of one catenary (the state as DOFs × runs arrays) over
-one exchange step: for each sub-step the net force f + g(u, v) − K (u + βv) − αMv (M lumped, g the
-slack-dropper correction, f the contact forces spread onto their DOFs with the interpolation weights of that
-sub-step), the acceleration M⁻¹·net and the scheme's update, in place, with no allocation. One pass over the
-DOFs does all of it row by row: the row's product K·w reads w = u + βv from the sub-step's start (kept in
-one of two buffers while the other receives the new one), so updating u and v in the same pass is safe. The
-numpy code of catenary_sim.steppers is the reference: the kernel performs the same floating-point operations
-in the same order, so it gives the same numbers (tested).
+``explicit_substeps`` advances one or several runs of one system (the state as runs × DOFs arrays) over one
+exchange step: for each sub-step the net force f + g(u, v) − K (u + βv) − αMv − C_d v (M lumped, g the
+slack-dropper correction, C_d discrete dampers, f the contact forces spread onto their DOFs with the
+interpolation weights of that sub-step), the acceleration M⁻¹·net and the scheme's update, in place, with
+no allocation per sub-step. One pass over the DOFs does it row by row, reading w = u + βv of the sub-step's
+start from one of two buffers while writing the new one into the other, so updating u and v in the same
+pass is safe. The pass treats every row as band only, so it streams nothing but the band, the state and the
+masses; the few rows that carry more (entries outside the band, springs, dampers, loads) get their exact
+acceleration beforehand from their saved state and are updated again after the pass. The numpy code of
+catenary_sim.steppers is the reference: the kernel performs the same floating-point operations in the same
+order, so it gives the same numbers (tested).
 
 K is held as ``BandedMatrix``: the catenary's stiffness couples each DOF with its neighbours along a wire
 (offsets within ±(2k − 1), k DOFs per node) and, through droppers, steady arms and rigid ties, a few DOFs
-far away. The band is stored row by row (a row's coefficients are contiguous), the few far entries as a
-compressed row list split at the band. Summing, per row, the entries left of the band, the band in order and
-the entries right of it is CSR's own order of a row with sorted columns, so the product equals scipy's to the
-last bit.
+far away. K is exactly symmetric, so the band is stored once (main and upper diagonals; a row reads its
+lower terms from the rows above), the far entries as coordinate lists left and right of the band. Summing,
+per row, the entries left of the band, the band in column order and the entries right of it is CSR's own
+order of a row with sorted columns, so the product equals scipy's to the last bit.
 
 Compiled on first use and cached on disk (``cache=True``), so a sweep or a node start after the first pays no
 compilation (measured in bench/bench_speed.py).
