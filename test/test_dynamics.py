@@ -64,10 +64,10 @@ def test_mean_contact_force_equals_the_static_uplift(scenarios, tmp_path):
 
 @pytest.fixture(scope='module')
 def pantocat_runs(scenarios, tmp_path_factory):
-    """PantoCat at 320 km/h with both steppers from the same start, two spans before the window, on 0.25 m
+    """PantoCat at 320 km/h with both steppers from the same start, two spans before the window, on 0.5 m
     elements (a comparison of the numerics: the shorter run-in and the coarser mesh than the shipped 0.125 m
-    keep Newmark's run to about 40 s; the figures below were measured on this mesh)."""
-    scenario = with_values(scenarios['pantocat'], {'model.element_length': '0.25 m'}, '0.25 m elements')
+    keep Newmark's run to about 30 s; the figures below were measured on this mesh)."""
+    scenario = with_values(scenarios['pantocat'], {'model.element_length': '0.5 m'}, '0.5 m elements')
     folder = tmp_path_factory.mktemp('pantocat')
     return {stepper: run_in_process(scenario, RunSettings.from_scenario(scenario, stepper=stepper, start=385.0),
                                     folder / stepper).summary['pantographs'][0]
@@ -75,10 +75,10 @@ def pantocat_runs(scenarios, tmp_path_factory):
 
 
 def test_central_differences_and_newmark_agree_on_pantocat(pantocat_runs):
-    # 20 Hz filtered, central two spans, 320 km/h; central differences at their stable 0.25 ms, Newmark at
-    # its default 0.5 ms. Measured: σ 58.78 against 58.71 N (0.11 %), Fm 163.651 against 163.646 N. Asserted
-    # 1 % on σ and 0.1 % on Fm: before 0.3.0 integrated the held force to second order the two differed by
-    # 0.9–1.1 % in σ on the shipped runs.
+    # 20 Hz filtered, central two spans, 320 km/h; central differences at their stable 1 ms (0.25 ms on the
+    # 0.25 m mesh), Newmark at its default 0.5 ms. Measured: σ 58.19 against 58.04 N (0.25 %; 0.11 % on
+    # 0.25 m), Fm 163.705 against 163.723 N. Asserted 1 % on σ and 0.1 % on Fm: before 0.3.0 integrated the
+    # held force to second order the two differed by 0.9–1.1 % in σ on the shipped runs.
     explicit, implicit = pantocat_runs['central-difference'], pantocat_runs['newmark']
     assert explicit['std_N'] == pytest.approx(implicit['std_N'], rel=0.01)
     assert explicit['mean_N'] == pytest.approx(implicit['mean_N'], rel=0.001)
@@ -87,7 +87,7 @@ def test_central_differences_and_newmark_agree_on_pantocat(pantocat_runs):
 def test_pantocat_is_in_the_benchmark_region(pantocat_runs):
     # Plausibility, not validation: PantoCat at 320 km/h keeps contact, Fm near the static uplift 169.3 N
     # (within 5 %: the 160 N/m roof spring lowers it by the mean head height above the working height, 3.3 %
-    # measured; test_start checks that relation) and σ between 40 and 80 N (58.8 N).
+    # measured; test_start checks that relation) and σ between 40 and 80 N (58.2 N).
     statistics = pantocat_runs['central-difference']
     assert statistics['loss_of_contact_pct'] == 0.0
     assert statistics['mean_N'] == pytest.approx(0.00097 * 320**2 + 70, rel=0.05)
