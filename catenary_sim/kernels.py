@@ -198,7 +198,7 @@ def banded_product(band, left_rows, left_columns, left_values, right_rows, right
 def explicit_substeps(scheme, dt, band, left_rows, left_columns, left_values, right_rows, right_columns,
                       right_values, beta, alpha_mass, inverse_mass, damper_pointers, damper_columns, damper_values,
                       upper, lower, spring_stiffness, spring_preload, spring_damping, special, point_dofs,
-                      point_weights, forces, u, v, a, work, scratch, saved):
+                      point_weights, forces, u, v, a, work, scratch, saved, special_dofs):
     """Advance the runs' states (u, v, a) (m, m/s, m/s²; runs × DOFs) by ``point_dofs.shape[0]`` sub-steps
     of ``dt`` (s) of ``scheme``.
 
@@ -209,14 +209,13 @@ def explicit_substeps(scheme, dt, band, left_rows, left_columns, left_values, ri
     point's force ``forces[s, r, p]`` (N) acts in sub-step s; ``special``: every row with entries outside
     the band, a spring or a damper. Scratch: ``work`` (2 × DOFs + 2·HALF_WIDTH; its padding zero),
     ``scratch`` (5 × DOFs: the load, the springs' correction, the sums left and right of the band and the
-    dampers' force; the first four zero on entry and on exit) and ``saved`` (4 × at least the special rows
-    and the points' weights).
+    dampers' force; the first four zero on entry and on exit), ``saved`` (4 × at least the special rows and
+    the points' weights) and ``special_dofs`` (integers, as long).
     """
     substeps, runs, points, width = point_dofs.shape
     rows = special.shape[0] + points * width
-    if saved.shape[1] < rows:
+    if min(saved.shape[1], special_dofs.shape[0]) < rows:
         raise ValueError('explicit_substeps: the scratch for saved rows is too small for the points')
-    special_dofs = np.empty(rows, dtype=np.int64)
     n = u.shape[1]
     pad = HALF_WIDTH
     half = 0.5 * dt

@@ -300,7 +300,8 @@ class ExplicitStepper(Stepper):
                                    dampers.indptr.astype(np.int64), dampers.indices.astype(np.int64), dampers.data,
                                    *spring_arrays, special)
             self._kernel_scratch = (np.zeros((2, size + 2 * HALF_WIDTH)), np.zeros((5, size)),
-                                    np.zeros((4, len(special) + MAX_POINT_WEIGHTS)))
+                                    np.zeros((4, len(special) + MAX_POINT_WEIGHTS)),
+                                    np.zeros(len(special) + MAX_POINT_WEIGHTS, dtype=np.int64))
         if self.check_stability:
             limit = stable_step(self.system, self.name)
             if self.dt > limit:
@@ -324,9 +325,8 @@ class ExplicitStepper(Stepper):
         in place by ``len(point_dofs)`` steps, run r's point p loaded in step s with ``forces[s, r, p]`` (N)
         on DOFs ``point_dofs[s, r, p]`` with weights ``point_weights[s, r, p]``. The stepper's own state is
         not touched. Each run gets the same arithmetic as if it were alone."""
-        work, scratch, saved = self._kernel_scratch
         explicit_substeps(SCHEME_CODES[self.name], self.dt, *self._kernel_system, point_dofs, point_weights,
-                          np.ascontiguousarray(forces, dtype=float), u, v, a, work, scratch, saved)
+                          np.ascontiguousarray(forces, dtype=float), u, v, a, *self._kernel_scratch)
 
     def _add_mass_damping(self, v: Array, net: Array) -> None:
         np.multiply(v, self._alpha_mass, out=self._work)
