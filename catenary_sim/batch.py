@@ -10,7 +10,8 @@ contact_force_message) and recorded in the nodes' order. The arithmetic is the s
 recorded series and statistics are those of the same run alone, to the last bit (tested).
 
 A run that ends (its steps done, or a safe hold on the scenario's safety limits) leaves the batch; the
-others go on. An interrupt closes every bag and marks each unfinished summary incomplete.
+others go on. An interrupt or a failure closes every bag and marks each unfinished summary incomplete, with
+the reason.
 """
 from __future__ import annotations
 
@@ -127,11 +128,13 @@ def run_batch(scenario: Scenario, settings: Sequence[RunSettings], directories: 
             run.started = time.perf_counter()
         try:
             _exchange_all(runs, dynamics, *(np.array([start[k] for start in starts]) for k in range(3)), progress)
-        except KeyboardInterrupt:
+        except BaseException as error:             # every unfinished run says why it stopped
+            interrupted = isinstance(error, KeyboardInterrupt)
+            reason = 'interrupted (Ctrl-C or SIGTERM)' if interrupted else f'{type(error).__name__}: {error}'
             for run in runs:
                 if not run.finished:
-                    run.stopped = 'interrupted (Ctrl-C or SIGTERM)'
-                    run.hold('interrupted', run.stopped)
+                    run.stopped = reason
+                    run.hold('interrupted' if interrupted else 'other', reason)
             raise
         finally:
             wall = time.perf_counter() - started

@@ -62,6 +62,26 @@ def test_a_safe_hold_stops_only_its_own_run(scenarios, tmp_path):
     read_bag(tmp_path / 'slow')                       # closed and readable
 
 
+def test_a_failing_batch_leaves_every_run_closed_and_incomplete(scenarios, tmp_path):
+    # Whatever stops a batch part-way (here the progress callback failing at step 100) leaves each bag closed
+    # and readable and each summary incomplete with the reason: none says "complete".
+    scenario = scenarios['seed_tgv']
+
+    def progress(step: int, steps: int) -> None:
+        if step == 100:
+            raise RuntimeError('disk full')
+
+    settings = [RunSettings.from_scenario(scenario, speed=kmh * KMH) for kmh in (200, 250)]
+    with pytest.raises(RuntimeError, match='disk full'):
+        run_batch(scenario, settings, [tmp_path / 'a', tmp_path / 'b'], progress)
+    for name in ('a', 'b'):
+        summary = json.loads((tmp_path / name / 'summary.json').read_text())
+        assert not summary['complete'] and summary['reason'] == 'RuntimeError: disk full'
+        assert summary['stopped_at_step'] == 100
+        collector, _ = read_bag(tmp_path / name)
+        assert len(collector.series(0, 1e-3).force) == 100
+
+
 def test_runs_that_cannot_share_a_catenary_are_refused(scenarios, tmp_path):
     scenario = scenarios['seed_tgv']
     mixed = [RunSettings.from_scenario(scenario), RunSettings.from_scenario(scenario, pantographs=2, spacing=40.0)]
