@@ -114,31 +114,31 @@ def _acceleration(i, band, w, before, after, load, correction, damped, v, alpha_
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
-def _leapfrog(i, acceleration, u, v, a, u_old, v_old, a_old, target, dt, half, beta):
-    """Central differences' update of DOF i from its state at the sub-step's start and its acceleration
-    (v̂_n → v_{n−1/2} → v_{n+1/2} → v̂_{n+1}); the next w = u + βv into ``target`` (padded)."""
-    velocity = v_old + a_old * -half
+def _leapfrog(acceleration, u, v, a, dt, half):
+    """Central differences' new (u, v̂) of a DOF from its state at the sub-step's start and its acceleration
+    (v̂_n → v_{n−1/2} → v_{n+1/2} → v̂_{n+1})."""
+    velocity = v + a * -half
     velocity = velocity + acceleration * dt
-    u[i] = u_old + velocity * dt
-    v[i] = velocity + acceleration * half
-    a[i] = acceleration
-    target[HALF_WIDTH + i] = v[i] * beta + u[i]
+    return u + velocity * dt, velocity + acceleration * half
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
-def _forward_euler(i, acceleration, u, v, a, u_old, v_old, a_old, target, dt, half, beta):
-    """Forward Euler's update of DOF i (as ``_leapfrog``)."""
-    u[i] = u_old + dt * v_old
-    v[i] = v_old + dt * acceleration
-    a[i] = acceleration
-    target[HALF_WIDTH + i] = v[i] * beta + u[i]
+def _forward_euler(acceleration, u, v, a, dt, half):
+    """Forward Euler's new (u, v) (as ``_leapfrog``)."""
+    return u + dt * v, v + dt * acceleration
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
-def _symplectic_euler(i, acceleration, u, v, a, u_old, v_old, a_old, target, dt, half, beta):
-    """Symplectic Euler's update of DOF i (as ``_leapfrog``)."""
-    v[i] = v_old + dt * acceleration
-    u[i] = u_old + dt * v[i]
+def _symplectic_euler(acceleration, u, v, a, dt, half):
+    """Symplectic Euler's new (u, v) (as ``_leapfrog``)."""
+    velocity = v + dt * acceleration
+    return u + dt * velocity, velocity
+
+
+@numba.njit(cache=True, nogil=True, inline='always')
+def _store(i, updated, acceleration, u, v, a, target, beta):
+    """DOF i's new state, and its next w = u + βv into ``target`` (padded)."""
+    u[i], v[i] = updated
     a[i] = acceleration
     target[HALF_WIDTH + i] = v[i] * beta + u[i]
 
@@ -153,30 +153,34 @@ def _band_only(i, band, source, v, alpha_mass, inverse_mass):
 def _sweep(scheme, n, band, source, target, u, v, a, alpha_mass, inverse_mass, special_dofs, saved, rows, dt,
            half, beta):
     """One pass over the DOFs treating every row as band only (acceleration, the scheme's update, the next
-    w), one loop per scheme that the compiler vectorises across rows; then the special rows updated again
-    from their saved state and exact acceleration (``saved``: u, v, a and acceleration of each of the first
-    ``rows`` of ``special_dofs``)."""
+    w), one loop per scheme that the compiler vectorises across rows (numba takes the scheme's function as a
+    value only as an experimental type that forbids caching); then the special rows updated again from their
+    saved state and exact acceleration (``saved``: u, v, a and acceleration of each of the first ``rows`` of
+    ``special_dofs``)."""
     if scheme == CENTRAL_DIFFERENCE:
         for i in range(n):
-            _leapfrog(i, _band_only(i, band, source, v, alpha_mass, inverse_mass), u, v, a, u[i], v[i], a[i],
-                      target, dt, half, beta)
+            acceleration = _band_only(i, band, source, v, alpha_mass, inverse_mass)
+            _store(i, _leapfrog(acceleration, u[i], v[i], a[i], dt, half), acceleration, u, v, a, target, beta)
         for j in range(rows):
-            _leapfrog(special_dofs[j], saved[3, j], u, v, a, saved[0, j], saved[1, j], saved[2, j], target, dt,
-                      half, beta)
+            _store(special_dofs[j], _leapfrog(saved[3, j], saved[0, j], saved[1, j], saved[2, j], dt, half),
+                   saved[3, j], u, v, a, target, beta)
     elif scheme == FORWARD_EULER:
         for i in range(n):
-            _forward_euler(i, _band_only(i, band, source, v, alpha_mass, inverse_mass), u, v, a, u[i], v[i],
-                           a[i], target, dt, half, beta)
+            acceleration = _band_only(i, band, source, v, alpha_mass, inverse_mass)
+            _store(i, _forward_euler(acceleration, u[i], v[i], a[i], dt, half), acceleration, u, v, a, target,
+                   beta)
         for j in range(rows):
-            _forward_euler(special_dofs[j], saved[3, j], u, v, a, saved[0, j], saved[1, j], saved[2, j], target,
-                           dt, half, beta)
+            _store(special_dofs[j], _forward_euler(saved[3, j], saved[0, j], saved[1, j], saved[2, j], dt, half),
+                   saved[3, j], u, v, a, target, beta)
     else:
         for i in range(n):
-            _symplectic_euler(i, _band_only(i, band, source, v, alpha_mass, inverse_mass), u, v, a, u[i], v[i],
-                              a[i], target, dt, half, beta)
+            acceleration = _band_only(i, band, source, v, alpha_mass, inverse_mass)
+            _store(i, _symplectic_euler(acceleration, u[i], v[i], a[i], dt, half), acceleration, u, v, a, target,
+                   beta)
         for j in range(rows):
-            _symplectic_euler(special_dofs[j], saved[3, j], u, v, a, saved[0, j], saved[1, j], saved[2, j],
-                              target, dt, half, beta)
+            _store(special_dofs[j],
+                   _symplectic_euler(saved[3, j], saved[0, j], saved[1, j], saved[2, j], dt, half),
+                   saved[3, j], u, v, a, target, beta)
 
 
 @numba.njit(cache=True, nogil=True)
