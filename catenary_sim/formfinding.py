@@ -12,10 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from catenary_sim.assembly import point_masses
 from catenary_sim.config import Scenario
+from catenary_sim.linalg import factorise_spd
 from catenary_sim.mesh import CONTACT, MESSENGER, Array, DofNumbering, IntArray, Mesh
 from catenary_sim.units import STANDARD_GRAVITY
 
@@ -54,20 +54,27 @@ def presag_profile(scenario: Scenario, x_in_span: Array) -> Array:
     return scenario.line.contact_wire_presag * np.clip(shape, 0.0, None)
 
 
-def solve_prescribed(stiffness: sp.csr_matrix, load: Array, prescribed: IntArray, values: Array
-                     ) -> tuple[Array, Array]:
-    """Solve K y = f + r with y fixed to ``values`` at the ``prescribed`` DOFs.
+class PrescribedSolver:
+    """Solves K y = f + r with y fixed at the ``prescribed`` DOFs, for any load and fixed values.
 
-    Returns y and the reactions r at the prescribed DOFs (the forces the constraints apply, N).
+    K restricted to the free DOFs is factorised once: the form finding's iterations change only the loads.
     """
-    size = stiffness.shape[0]
-    free = np.setdiff1d(np.arange(size), prescribed)
-    y = np.zeros(size)
-    y[prescribed] = values
-    k_free = stiffness[free][:, free].tocsc()
-    y[free] = spla.spsolve(k_free, load[free] - stiffness[free][:, prescribed] @ values)
-    reactions = stiffness[prescribed] @ y - load[prescribed]
-    return y, reactions
+
+    def __init__(self, stiffness: sp.csr_matrix, prescribed: IntArray):
+        self._stiffness = stiffness
+        self._prescribed = prescribed
+        self._free = np.setdiff1d(np.arange(stiffness.shape[0]), prescribed)
+        free_rows = stiffness[self._free]
+        self._coupling = free_rows[:, prescribed]
+        self._lu = factorise_spd(free_rows[:, self._free])
+
+    def solve(self, load: Array, values: Array) -> tuple[Array, Array]:
+        """y (m, rad) and the reactions r (N) the constraints apply at the prescribed DOFs."""
+        y = np.zeros(self._stiffness.shape[0])
+        y[self._prescribed] = values
+        y[self._free] = self._lu.solve(load[self._free] - self._coupling @ values)
+        reactions = self._stiffness[self._prescribed] @ y - load[self._prescribed]
+        return y, reactions
 
 
 def find_form(scenario: Scenario, mesh: Mesh, dofs: DofNumbering, wire_stiffness: tuple[sp.csr_matrix, ...],
@@ -85,17 +92,17 @@ def find_form(scenario: Scenario, mesh: Mesh, dofs: DofNumbering, wire_stiffness
     messenger_nodes = mesh.support_nodes
     messenger_targets = np.full(len(messenger_nodes), line.system_height)
 
+    contact_solver = PrescribedSolver(wire_stiffness[CONTACT], dofs.local(contact_nodes))
+    messenger_solver = PrescribedSolver(wire_stiffness[MESSENGER], dofs.local(messenger_nodes))
     lengths = np.full(n_droppers, line.system_height)
     for _ in range(max_iterations):
         weights = point_masses(scenario, mesh, dofs, lengths) * STANDARD_GRAVITY
         contact_load = wire_gravity[CONTACT] - weights[_wire_slice(dofs, CONTACT)]
-        y_contact, contact_reactions = solve_prescribed(
-            wire_stiffness[CONTACT], contact_load, dofs.local(contact_nodes), contact_targets)
+        y_contact, contact_reactions = contact_solver.solve(contact_load, contact_targets)
         tensions = contact_reactions[2:2 + n_droppers]
         messenger_load = wire_gravity[MESSENGER] - weights[_wire_slice(dofs, MESSENGER)]
         np.subtract.at(messenger_load, dofs.local(mesh.dropper_nodes), tensions)
-        y_messenger, messenger_reactions = solve_prescribed(
-            wire_stiffness[MESSENGER], messenger_load, dofs.local(messenger_nodes), messenger_targets)
+        y_messenger, messenger_reactions = messenger_solver.solve(messenger_load, messenger_targets)
         new_lengths = y_messenger[dofs.local(mesh.dropper_nodes)] - y_contact[dofs.local(mesh.dropper_nodes)]
         converged = np.max(np.abs(new_lengths - lengths)) <= LENGTH_TOLERANCE
         lengths = new_lengths
