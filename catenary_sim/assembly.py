@@ -109,5 +109,5 @@ def point_masses(scenario: Scenario, mesh: Mesh, dofs: DofNumbering, dropper_len
     np.add.at(masses, dofs(MESSENGER, mesh.dropper_nodes), drop.messenger_clamp_mass + dropper_half)
     np.add.at(masses, dofs(CONTACT, mesh.dropper_nodes), drop.contact_clamp_mass + dropper_half)
     if scenario.steady_arms is not None:
-        np.add.at(masses, dofs(CONTACT, mesh.interior_supports), scenario.steady_arms.mass)
+        np.add.at(masses, dofs(CONTACT, mesh.equipped_supports), scenario.steady_arms.mass)
     return masses

@@ -100,6 +100,10 @@ def run_batch(scenario: Scenario, settings: Sequence[RunSettings], directories: 
     results in the order given. A run stopped by a safe hold says so in its summary and the others go on;
     ``progress(step, steps)`` follows the longest run."""
     check_batch(settings)
+    if scenario.line.window_spans is not None:
+        raise RunError(f'line.window_spans: got {scenario.line.window_spans}; batched runs integrate the whole '
+                       'line (a moving window per run is not batched yet): run each speed alone, or leave '
+                       'line.window_spans out')
     if len(directories) != len(settings):
         raise RunError(f'batch: {len(settings)} runs but {len(directories)} output directories')
     for directory in directories:

@@ -20,6 +20,8 @@ from catenary_sim.units import SI_UNIT, UnitError, to_si
 DEFAULT_SCENARIO = 'pantocat'
 ANCHORS = ('pinned', 'clamped')
 """Boundary conditions at the line's ends (Line.anchors)."""
+MIN_WINDOW_SPANS = 3
+"""The shortest moving window (Line.window_spans): a span behind the pantograph, its own and one ahead."""
 """The scenario a command runs when it is given none."""
 
 
@@ -60,6 +62,9 @@ class Line:
     anchors: str = 'pinned'
     """Boundary condition of both wires at the line's two ends: 'pinned' (no displacement, free rotation)
     or 'clamped' (no displacement, no rotation; beam elements only)."""
+    window_spans: int | None = None
+    """Dynamic runs integrate only this many spans around the pantographs, moving with them
+    (catenary_sim.window); None: the whole line."""
 
     @property
     def length(self) -> float:
@@ -290,7 +295,7 @@ class _Section:
 
     def integer(self, key: str, *, minimum: int, default: Any = _MISSING) -> int | None:
         value = self.raw(key, default, f'an integer ≥ {minimum}')
-        if value is _MISSING:
+        if value is _MISSING or (value is None and default is None):     # None: an optional key left out
             return None
         if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
             self.error(key, f'got {value!r}; expected an integer ≥ {minimum}')
@@ -349,6 +354,7 @@ def _read_line(top: _Section) -> Line | None:
     presag = s.quantity('contact_wire_presag', 'length', allow_minimum=True, default=0.0)
     analysis = s.raw('analysis_spans', expected='[first, last] span numbers, counted from 1')
     anchors = s.choice('anchors', ANCHORS, default='pinned')
+    window_spans = s.integer('window_spans', minimum=MIN_WINDOW_SPANS, default=None)
     s.close()
     window: tuple[int, int] | None = None
     if analysis is not _MISSING:
@@ -364,7 +370,7 @@ def _read_line(top: _Section) -> Line | None:
                 f'({system_height:g} m)')
         presag = None
     values = (spans, span_length, system_height, presag, window, anchors)
-    return None if any(v is None for v in values) else Line(*values)  # type: ignore[arg-type]
+    return None if any(v is None for v in values) else Line(*values, window_spans)  # type: ignore[arg-type]
 
 
 def _read_discretisation(top: _Section) -> Discretisation | None:

@@ -21,6 +21,7 @@ from catenary_sim.mesh import CONTACT, Array, IntArray
 from catenary_sim.modal import Modes, compute_modes
 from catenary_sim.model import CatenaryModel
 from catenary_sim.statics import StaticSolver
+from catenary_sim.window import MovingWindow, WindowError
 from catenary_sim.steppers import (EXPLICIT, SecondOrderSystem, StepError, TensionOnlySprings, make_stepper,
                                    stable_step)
 
@@ -53,7 +54,7 @@ def slack_droppers(model: CatenaryModel) -> TensionOnlySprings | None:
     springs = model.droppers
     if not model.scenario.droppers.tension_only or len(springs.lower) == 0:
         return None
-    reduced = ContactPoints.reduced_index(model)
+    reduced = model.reduced_index
     return TensionOnlySprings(
         elongation=(springs.elongation_operator(model.dofs.size) @ model.transform).tocsr(),
         upper=reduced[springs.upper], lower=reduced[springs.lower],
@@ -93,18 +94,10 @@ class ContactPoints:
         self._x = model.mesh.x
         self._local = (model.dofs(CONTACT, 0) + np.arange(2 * k)).astype(np.int64)
         self._k = k
-        self.reduced_of_full = self.reduced_index(model)
+        self.reduced_of_full = model.reduced_index
         self._wire = (model.element.kind, self._x, self._local, k, self.reduced_of_full, model.form.heights)
         """The compiled interpolation's description of the contact wire."""
         self._node_dofs: dict[int, tuple[IntArray, tuple[IntArray, NDArray[np.bool_]]]] = {}
-
-    @staticmethod
-    def reduced_index(model: CatenaryModel) -> IntArray:
-        """For each full DOF its reduced DOF (T has one 1 per row), or −1 where the DOF is fixed."""
-        reduced = np.full(model.dofs.size, -1, dtype=np.int64)
-        rows, cols = model.transform.nonzero()
-        reduced[rows] = cols
-        return reduced
 
     def spread(self, positions: Array) -> tuple[IntArray, Array]:
         """For points at ``positions`` (m, any shape): reduced DOFs and weights (shape + (2k,)) that spread a
@@ -155,7 +148,13 @@ class CatenaryDynamics:
         damping = model.scenario.damping
         # The modal scheme never applies the slack correction (it is linear); it only watches for it.
         watch_only = scheme == 'modal'
+        self.window = None if not model.mesh.cut_ends else MovingWindow(model)
+        """A window model's place along the line (catenary_sim.window); None for a whole line."""
+        if self.window is not None and scheme not in EXPLICIT:
+            raise WindowError(f'line.window_spans: the moving window runs with the explicit schemes '
+                              f'({", ".join(EXPLICIT)}); got the {scheme} stepper')
         self.system = SecondOrderSystem(model.mass, model.stiffness, damping.rayleigh_alpha, damping.rayleigh_beta,
+                                        grounded=model.end_damping,
                                         nonlinear=None if linear and not watch_only else slack_droppers(model))
         self.stable_step = stable_step(self.system, scheme) if scheme in EXPLICIT else math.inf
         if time_step is None:
@@ -181,7 +180,9 @@ class CatenaryDynamics:
 
     def start(self, positions: Array, forces: Array) -> None:
         """Start at rest in the static deflection under ``forces`` (N) at ``positions`` (m)."""
-        load = self.model.contact_wire_operator(positions).T @ np.asarray(forces, dtype=float)
+        if self.window is not None:
+            self.window.place(positions, self.stepper)
+        load = self.model.contact_wire_operator(self._local(positions)).T @ np.asarray(forces, dtype=float)
         self.stepper.start(self._statics.solve(load)[0][:, 0], np.zeros(self.model.n_dofs), load)
         self._held = np.array(forces, dtype=float)
 
@@ -192,8 +193,10 @@ class CatenaryDynamics:
         The fixed point F = static_force(h(F)) is iterated from the forces on the design geometry: each pass
         contracts the error by about the pantograph's static stiffness times the wire's elasticity (below
         0.1 on the shipped cases), so it settles to 1e-9 N in a few passes of the one factorisation."""
-        design = self.points.interpolate(positions).design_height
-        operator = self.model.contact_wire_operator(positions)
+        if self.window is not None:
+            self.window.place(positions, self.stepper)
+        design = self.points.interpolate(self._local(positions)).design_height
+        operator = self.model.contact_wire_operator(self._local(positions))
         forces = static_force(design)
         for _ in range(STATIC_START_PASSES):
             heights = design + operator @ self._statics.solve(operator.T @ forces)[0][:, 0]
@@ -206,8 +209,9 @@ class CatenaryDynamics:
 
     @functools.cached_property
     def _statics(self) -> StaticSolver:
-        """The statics on one factorisation of K, droppers slackening."""
-        return StaticSolver(self.model)
+        """The statics on one factorisation of K, droppers slackening (and a moving window's ends held where
+        they are the line's anchors)."""
+        return StaticSolver(self.model, None if self.window is None else self.window.fixed_dofs)
 
     @property
     def time(self) -> float:
@@ -219,7 +223,7 @@ class CatenaryDynamics:
         the points move on at the train's speed V: the wire's vertical velocity there plus V times its slope
         (the total derivative d/dt w(x + V t, t), what a head on the wire, or an actuator standing in for
         it, moves at)."""
-        points = self.points.interpolate(positions)
+        points = self.points.interpolate(self._local(positions))
         return WireState(*wire_motion(points.shape, points.slope, points.design_height, points.design_slope,
                                       self.stepper.displacement(points.dofs), self.stepper.velocity(points.dofs),
                                       np.full(len(points.dofs), self.speed)))
@@ -230,11 +234,22 @@ class CatenaryDynamics:
         In each sub-step the force acts where the point is at the time the scheme samples it (the middle of
         the sub-step; for central differences its start, the centre of what a leapfrog step stands for), and
         is the held force as the scheme needs it (Stepper.held): both keep the moving, held load second order
-        in the time step.
+        in the time step. A moving window first moves on as far as the points need.
         """
-        dofs, weights = self.points.spread(positions[None, :] + self._travelled)
+        if self.window is not None:
+            self.window.follow(positions, self.stepper)
+        dofs, weights = self.points.spread(self._local(positions)[None, :] + self._travelled)
         self.stepper.advance_loaded(dofs, weights, self.stepper.held(self._held, forces, self.substeps))
         self._held = np.array(forces, dtype=float)
+
+    @property
+    def origin(self) -> float:
+        """Position along the line (m) of the model's x = 0: a moving window's current place, else 0."""
+        return 0.0 if self.window is None else self.window.origin
+
+    def _local(self, positions: Array) -> Array:
+        """Positions along the line (m) in the model's coordinates."""
+        return positions if self.window is None else self.window.local(positions)
 
     def contact_wire_displacement(self, nodes: IntArray) -> Array:
         """Current vertical displacement (m) of contact-wire nodes from the design geometry."""

@@ -38,9 +38,10 @@ class Form:
     dropper_tensions: Array
     """N, along the line."""
     contact_support_reactions: Array
-    """Upward force (N) of each steady arm on the contact wire at the interior supports (empty if none)."""
+    """Upward force (N) of each steady arm on the contact wire at the equipped supports (Mesh: the interior
+    ones, and a window's cut ends; empty if there are no steady arms)."""
     messenger_support_reactions: Array
-    """Upward force (N) of each interior messenger support."""
+    """Upward force (N) of each messenger support at the equipped supports."""
 
 
 def presag_profile(scenario: Scenario, x_in_span: Array) -> Array:
@@ -111,9 +112,15 @@ def find_form(scenario: Scenario, mesh: Mesh, dofs: DofNumbering, wire_stiffness
     else:
         raise FormFindingError(f'dropper lengths did not settle in {max_iterations} iterations')
     _check(x[mesh.dropper_nodes], lengths, tensions)
+    arm_reactions = contact_reactions[2 + n_droppers:]
+    if mesh.cut_ends:      # a window's ends are supports too: what held the contact wire there is their arm
+        if scenario.steady_arms is not None:
+            arm_reactions = np.concatenate([contact_reactions[:1], arm_reactions, contact_reactions[1:2]])
+    else:
+        messenger_reactions = messenger_reactions[1:-1]
     return Form(heights=np.concatenate([y_messenger, y_contact]), dropper_lengths=lengths,
-                dropper_tensions=tensions, contact_support_reactions=contact_reactions[2 + n_droppers:],
-                messenger_support_reactions=messenger_reactions[1:-1])
+                dropper_tensions=tensions, contact_support_reactions=arm_reactions,
+                messenger_support_reactions=messenger_reactions)
 
 
 def _wire_slice(dofs: DofNumbering, wire: int) -> slice:

@@ -27,11 +27,20 @@ class Mesh:
     """Node of every span boundary, 0 … spans (the first and last are the line's anchors)."""
     dropper_nodes: IntArray
     """Node of every dropper along the line, in order."""
+    cut_ends: bool = False
+    """The mesh is a window cut out of a longer line (catenary_sim.window): its ends are supports like the
+    others, where the line goes on, not anchors."""
 
     @property
     def interior_supports(self) -> IntArray:
         """Nodes of the supports between spans (not the anchors at the line's ends)."""
         return self.support_nodes[1:-1]
+
+    @property
+    def equipped_supports(self) -> IntArray:
+        """Nodes of the supports that carry steady arms and messenger supports: the interior ones, and on a
+        window's cut ends those at the ends too."""
+        return self.support_nodes if self.cut_ends else self.interior_supports
 
     @property
     def anchors(self) -> IntArray:
@@ -40,9 +49,10 @@ class Mesh:
 
 
 def build_mesh(span_length: float, spans: int, dropper_positions: tuple[float, ...],
-               element_length: float) -> Mesh:
+               element_length: float, cut_ends: bool = False) -> Mesh:
     """Nodes at every support and dropper, each interval between them split into equal elements no longer
-    than ``element_length`` (all lengths in m)."""
+    than ``element_length`` (all lengths in m). Every span is meshed alike (the same nodes relative to its
+    first support)."""
     in_span = np.concatenate([[0.0], dropper_positions])
     key_points = np.concatenate([k * span_length + in_span for k in range(spans)] + [[spans * span_length]])
     pieces = [np.linspace(a, b, max(1, math.ceil((b - a) / element_length - 1e-9)) + 1)[:-1]
@@ -52,7 +62,7 @@ def build_mesh(span_length: float, spans: int, dropper_positions: tuple[float, .
     per_span = len(dropper_positions) + 1
     support_nodes = key_nodes[::per_span]
     dropper_nodes = np.delete(key_nodes, np.arange(0, len(key_nodes), per_span))
-    return Mesh(x=x, support_nodes=support_nodes, dropper_nodes=dropper_nodes)
+    return Mesh(x=x, support_nodes=support_nodes, dropper_nodes=dropper_nodes, cut_ends=cut_ends)
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,8 @@ with gravity and the preloads of droppers, steady arms and spring supports, so t
 M ü + C u̇ + K u = f has no gravity term: f holds only the pantograph forces (and, in the dynamics, the
 correction of slack droppers).
 
+A window of a longer line (``cut_ends``) has no anchors: its ends absorb what runs out of them.
+
 Constraints (line-end anchors, pinned or, for beams, clamped; rigid messenger supports, rigid droppers) are
 applied by a transformation
 u_full = T u: the full DOFs number every node of both wires, the reduced ones only the independent DOFs.
@@ -15,6 +17,7 @@ u_full = T u: the full DOFs number every node of both wires, the reduced ones on
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -50,6 +53,9 @@ class CatenaryModel:
     """Steady arms and spring messenger supports, preloaded with their design reactions (N)."""
     transform: sp.csr_matrix
     """T (full × reduced): u_full = T u."""
+    end_dampers: Array | None = None
+    """A window's absorbing ends (catenary_sim.window): dashpots to ground on the full DOFs (N·s/m, the
+    diagonal of their damping matrix); None on an anchored line."""
 
     @property
     def n_dofs(self) -> int:
@@ -69,6 +75,19 @@ class CatenaryModel:
     def mass(self) -> sp.csr_matrix:
         """Reduced mass matrix M, kg."""
         return self.reduce(self.mass_full)
+
+    @functools.cached_property
+    def reduced_index(self) -> IntArray:
+        """For each full DOF its reduced DOF (T has one 1 per row), or −1 where the DOF is fixed."""
+        reduced = np.full(self.dofs.size, -1, dtype=np.int64)
+        rows, cols = self.transform.nonzero()
+        reduced[rows] = cols
+        return reduced
+
+    @functools.cached_property
+    def end_damping(self) -> Array | None:
+        """The end dampers on the reduced DOFs (N·s/m, one dashpot to ground per DOF), or None."""
+        return None if self.end_dampers is None else self.transform.T @ self.end_dampers
 
     def damping(self) -> sp.csr_matrix:
         """Reduced Rayleigh damping C = αM + βK, N·s/m."""
@@ -104,10 +123,19 @@ def _constraint_transform(size: int, fixed: IntArray, slaves: IntArray, masters:
     return sp.csr_matrix((np.ones(len(rows)), (rows, column[rows])), shape=(size, int(independent.sum())))
 
 
-def build_model(scenario: Scenario) -> CatenaryModel:
-    """Assemble the catenary of a scenario, with dropper lengths found for its presag."""
+def build_model(scenario: Scenario, window_spans: int | None = None) -> CatenaryModel:
+    """Assemble the catenary of a scenario, with dropper lengths found for its presag.
+
+    ``window_spans``: instead of the whole line, a window of that many spans cut out of it
+    (catenary_sim.window), in its own coordinates (x = 0 at its first support). Its ends are not anchors
+    but cuts through the line: supports like the others, each wire free there with a dashpot to ground of its
+    string impedance √(T·ρ) (N·s/m), which absorbs a wave running out at any frequency the string part
+    carries. The rotations stay free there (no moment): the wires' bending reaches √(EI/T) ≈ 0.1 m from an
+    end, less than an element."""
     line, disc, drop = scenario.line, scenario.discretisation, scenario.droppers
-    mesh = build_mesh(line.span_length, line.spans, drop.positions_in_span, disc.element_length)
+    cut_ends = window_spans is not None
+    mesh = build_mesh(line.span_length, window_spans or line.spans, drop.positions_in_span, disc.element_length,
+                      cut_ends)
     element = ELEMENTS[disc.wire_element]
     dofs = DofNumbering(len(mesh.x), element.dofs_per_node)
     wires = [assemble_wire(element, mesh.x, w.tension, w.bending_stiffness, w.linear_mass,
@@ -123,10 +151,10 @@ def build_model(scenario: Scenario) -> CatenaryModel:
     else:
         droppers = Springs.empty()
 
-    supports = dofs(MESSENGER, mesh.interior_supports)
+    supports = dofs(MESSENGER, mesh.equipped_supports)
     ground = []
     if scenario.steady_arms is not None:
-        arms = dofs(CONTACT, mesh.interior_supports)
+        arms = dofs(CONTACT, mesh.equipped_supports)
         ground.append(Springs(np.full(len(arms), -1), arms, np.full(len(arms), scenario.steady_arms.stiffness),
                               form.contact_support_reactions))
     if scenario.messenger_support_stiffness is not None:
@@ -146,16 +174,22 @@ def build_model(scenario: Scenario) -> CatenaryModel:
         mass_full = (sp.diags(scale) @ mass_full).tocsr()
     gravity = np.concatenate([w.gravity for w in wires]) - masses * STANDARD_GRAVITY
 
-    fixed = [dofs(wire, mesh.anchors) for wire in (MESSENGER, CONTACT)]
-    if line.anchors == 'clamped':
+    fixed = [] if cut_ends else [dofs(wire, mesh.anchors) for wire in (MESSENGER, CONTACT)]
+    if line.anchors == 'clamped' and not cut_ends:
         fixed += [dofs(wire, mesh.anchors, component=1) for wire in (MESSENGER, CONTACT)]
     if scenario.messenger_support_stiffness is None:
         fixed.append(supports)
+    end_dampers = None
+    if cut_ends:
+        end_dampers = np.zeros(dofs.size)
+        for wire, properties in ((MESSENGER, scenario.messenger_wire), (CONTACT, scenario.contact_wire)):
+            end_dampers[dofs(wire, mesh.anchors)] = math.sqrt(properties.tension * properties.linear_mass)
     rigid = drop.model == 'rigid'
     no_ties = np.zeros(0, dtype=int)
-    transform = _constraint_transform(dofs.size, np.concatenate(fixed),
+    transform = _constraint_transform(dofs.size, np.concatenate([np.zeros(0, dtype=int), *fixed]),
                                       contact_at_droppers if rigid else no_ties,
                                       messenger_at_droppers if rigid else no_ties)
     return CatenaryModel(scenario=scenario, mesh=mesh, element=element, dofs=dofs, form=form,
                          stiffness_full=stiffness_full, mass_full=mass_full, gravity_full=gravity,
-                         droppers=droppers, ground_springs=ground_springs, transform=transform)
+                         droppers=droppers, ground_springs=ground_springs, transform=transform,
+                         end_dampers=end_dampers)

@@ -45,9 +45,9 @@ class SeriesCollector:
         """pantograph → step → (position, wire height, wire velocity)"""
         self.forces: dict[int, dict[int, tuple[float, float]]] = defaultdict(dict)
         """pantograph → step → (contact force, head height)"""
-        self.supports: dict[int, np.ndarray] = {}
+        self.supports: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        """step → (support positions, m; their uplift, m): a moving window's supports change as it moves"""
         self.last_step, self.last_stamp = 0, 0
-        self.support_positions = np.zeros(0)
 
     def add(self, topic: str, message: Any) -> None:
         """Take one message (any topic; those not needed are ignored)."""
@@ -59,8 +59,7 @@ class SeriesCollector:
         elif match:
             self.forces[int(match.group(1))][message.step] = (message.force, message.head_height)
         elif topic == '/catenary/supports':
-            self.supports[message.step] = np.asarray(message.uplift)
-            self.support_positions = np.asarray(message.position)
+            self.supports[message.step] = (np.asarray(message.position), np.asarray(message.uplift))
 
     @property
     def pantographs(self) -> list[int]:
@@ -77,11 +76,25 @@ class SeriesCollector:
         steps = np.array(sorted(forces))
         wire = np.array([self.wire[index][k] for k in steps]).reshape(len(steps), 3)
         answers = np.array([forces[k] for k in steps]).reshape(len(steps), 2)
-        support_rows = [self.supports.get(int(k), np.full(len(self.support_positions), np.nan)) for k in steps]
+        positions, uplift = self.support_uplift(steps)
         return ForceSeries(
             time=steps * exchange_step, position=wire[:, 0], force=answers[:, 0], wire_height=wire[:, 1],
-            wire_velocity=wire[:, 2], head_height=answers[:, 1], support_positions=self.support_positions,
-            support_uplift=np.array(support_rows).reshape(len(steps), len(self.support_positions)))
+            wire_velocity=wire[:, 2], head_height=answers[:, 1], support_positions=positions,
+            support_uplift=uplift)
+
+    def support_uplift(self, steps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Every support position seen (m, sorted) and the uplift there (m; steps × supports), NaN where a
+        step has none (not recorded, or outside a moving window then)."""
+        recorded = [self.supports[int(k)] for k in steps if int(k) in self.supports]
+        if not recorded:
+            return np.zeros(0), np.zeros((len(steps), 0))
+        positions = np.unique(np.concatenate([p for p, _ in recorded]).round(6))
+        uplift = np.full((len(steps), len(positions)), np.nan)
+        for row, k in enumerate(steps):
+            if int(k) in self.supports:
+                at, values = self.supports[int(k)]
+                uplift[row, np.searchsorted(positions, at.round(6))] = values
+        return positions, uplift
 
 
 class BagRecorder:

@@ -34,6 +34,7 @@ from catenary_sim.steppers import ModalStepper
 from catenary_sim.transport import Transport
 from catenary_sim.transport.inprocess import InProcessTransport
 from catenary_sim.units import KMH
+from catenary_sim.window import window_spans
 
 Progress = Callable[[int, int], None]
 """progress(step, steps)"""
@@ -78,7 +79,7 @@ def record_run(scenario: Scenario, settings: RunSettings, directory: Path, trans
         raise FileExistsError(f'--out: {directory} exists; a run writes a new directory (remove it or choose '
                               'another)')
     started = time.perf_counter()
-    side = CatenarySide(build_model(scenario), settings)
+    side = CatenarySide(build_model(scenario, window_spans(scenario.line)), settings)
     collector = SeriesCollector()
     custom = {SCENARIO_KEY: scenario.source_text, SETTINGS_KEY: json.dumps(dataclasses.asdict(settings))}
     stopped: str | None = None

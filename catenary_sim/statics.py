@@ -11,10 +11,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from catenary_sim.linalg import factorise_spd
-from catenary_sim.mesh import CONTACT, Array
+from catenary_sim.mesh import CONTACT, Array, IntArray
 from catenary_sim.model import CatenaryModel
 
 MAX_ACTIVE_SET_ITERATIONS = 100
@@ -23,13 +24,20 @@ MAX_ACTIVE_SET_ITERATIONS = 100
 class StaticSolver:
     """Solves K u = f for many load cases (N) on one factorisation, with tension-only droppers slackening."""
 
-    def __init__(self, model: CatenaryModel):
+    def __init__(self, model: CatenaryModel, fixed: IntArray | None = None):
+        """``fixed``: reduced DOFs held at zero besides the model's constraints (a moving window's end where
+        it lies on the line's anchor, catenary_sim.window); their rows and columns of K become the
+        identity's and their loads are ignored, so they solve to exactly zero."""
         self.model = model
-        self._lu = factorise_spd(model.stiffness)
+        self._free = np.ones(model.n_dofs)
+        if fixed is not None:
+            self._free[fixed] = 0.0
+        held = sp.diags(self._free)
+        self._lu = factorise_spd(held @ model.stiffness @ held + sp.diags(1.0 - self._free))
         droppers = model.droppers
         self._tension_only = model.scenario.droppers.tension_only and len(droppers.lower) > 0
         if self._tension_only:
-            self._elongation = (droppers.elongation_operator(model.dofs.size) @ model.transform).tocsr()
+            self._elongation = (droppers.elongation_operator(model.dofs.size) @ model.transform @ held).tocsr()
             self._response = np.empty((model.n_dofs, len(droppers.lower)))
             """K⁻¹ Bᵀ, m per N of dropper force: a dropper's column solved the first time it goes slack."""
             self._solved = np.zeros(len(droppers.lower), dtype=bool)
@@ -39,7 +47,7 @@ class StaticSolver:
     def solve(self, loads: Array) -> tuple[Array, Array]:
         """Displacements (reduced DOFs × cases, m) for loads (reduced DOFs × cases, N), and for each case a
         mask of the droppers that went slack (droppers × cases)."""
-        loads = np.asarray(loads, dtype=float).reshape(self.model.n_dofs, -1)
+        loads = np.asarray(loads, dtype=float).reshape(self.model.n_dofs, -1) * self._free[:, None]
         linear = self._lu.solve(loads)
         if not self._tension_only:
             return linear, np.zeros((0, loads.shape[1]), dtype=bool)

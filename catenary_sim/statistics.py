@@ -39,7 +39,8 @@ class ForceSeries:
     support_positions: Array
     """m, positions of the supports whose uplift is in ``support_uplift``"""
     support_uplift: Array
-    """m, (samples × supports): contact-wire uplift at the supports"""
+    """m, (samples × supports): contact-wire uplift at the supports (NaN where a moving window did not hold
+    the support then)"""
 
 
 @dataclass(frozen=True)
@@ -97,6 +98,7 @@ def contact_statistics(series: ForceSeries, window: tuple[float, float], cutoff:
         rate = 1.0 / float(np.median(np.diff(series.time)))
         force = low_pass(force, rate, cutoff)
     supports = (series.support_positions >= start) & (series.support_positions <= end)
-    uplift = float(series.support_uplift[np.ix_(inside, supports)].max()) if supports.any() else None
+    seen = series.support_uplift[np.ix_(inside, supports)]
+    uplift = float(np.nanmax(seen)) if supports.any() and not np.isnan(seen).all() else None
     separated = float(np.mean(series.force <= 0.0))
     return _summarise(force[inside], series.force[inside], separated, uplift)

@@ -99,6 +99,9 @@ class SecondOrderSystem:
     damping: sp.csr_matrix | None = None
     """Discrete dampers (N·s/m) on top of the Rayleigh damping, e.g. a pantograph's."""
     nonlinear: TensionOnlySprings | None = None
+    grounded: Array | None = None
+    """Dashpots to ground, one per DOF (N·s/m; explicit schemes only): a moving window's absorbing ends
+    (catenary_sim.window). They act with the mass-proportional damping αM, per DOF."""
 
     @property
     def size(self) -> int:
@@ -139,10 +142,28 @@ def stable_step(system: SecondOrderSystem, scheme: str) -> float:
     that of the code as written: for central differences with the extrapolated damping velocity it is
     below the textbook (2/ω)(√(1+ξ²) − ξ), which holds for damping with the lagged velocity (symplectic
     Euler); forward Euler is stable only below about α/ω² + β, and never without damping (limit 0).
-    Discrete dampers (``damping``) are left out; the pantographs' steps are far below their limits.
+    Dashpots to ground (``grounded``) bound it too (below); discrete dampers (``damping``) are left out: the
+    pantographs' steps are far below their limits.
     """
     omega = system.highest_frequency
-    return math.inf if omega == 0.0 else _mode_stable_step(omega, system.alpha, system.beta, scheme)
+    if omega == 0.0:
+        return math.inf
+    limit = _mode_stable_step(omega, system.alpha, system.beta, scheme)
+    if system.grounded is not None and system.grounded.any():
+        limit = min(limit, _grounded_stable_step(system, omega, scheme))
+    return limit
+
+
+def _grounded_stable_step(system: SecondOrderSystem, omega: float, scheme: str) -> float:
+    """The limit the dashpots to ground set: the strongest of them, g/m (1/s) on top of α, on a mode as
+    high as any of their DOFs can carry (the Gershgorin bound √(Σ|K_ij| / m_i), at most ω_max). The limit
+    falls with both the frequency and the damping, so this bounds every damped DOF's from below."""
+    mass = system.lumped_mass()
+    damped = np.flatnonzero(system.grounded)
+    row_sums = np.asarray(abs(system.stiffness[damped]).sum(axis=1)).ravel()
+    local = min(omega, float(np.sqrt(row_sums / mass[damped]).max()))
+    strongest = float((system.grounded[damped] / mass[damped]).max())
+    return _mode_stable_step(local, system.alpha + strongest, system.beta, scheme)
 
 
 @functools.cache
@@ -281,8 +302,11 @@ class ExplicitStepper(Stepper):
     def __post_init__(self) -> None:
         super().__post_init__()
         mass = self.system.lumped_mass()
+        self._mass = mass
         self._inverse_mass = 1.0 / mass
         self._alpha_mass = self.system.alpha * mass
+        if self.system.grounded is not None:
+            self._alpha_mass = self._alpha_mass + self.system.grounded
         if self.compiled:
             springs = self.system.nonlinear
             if springs is None:
@@ -308,6 +332,14 @@ class ExplicitStepper(Stepper):
                 extra = ' (forward Euler needs damping to be stable at all)' if limit == 0 else ''
                 raise StepError(f'time step: got {self.dt:.4g} s; the {self.name} scheme is stable on this '
                                 f'model only below {limit:.4g} s{extra}')
+
+    def set_fixed(self, dofs: IntArray, fixed: bool) -> None:
+        """Hold DOFs fixed (their state zero, and a zero inverse mass, so they never move: a support) or
+        free them again (a moving window's ends, catenary_sim.window)."""
+        self._inverse_mass[dofs] = 0.0 if fixed else 1.0 / self._mass[dofs]
+        if fixed:
+            for values in (self.state.u, self.state.v, self.state.a):
+                values[dofs] = 0.0
 
     def advance_loaded(self, point_dofs: IntArray, point_weights: Array, forces: Array) -> None:
         if not self.compiled:
@@ -417,6 +449,8 @@ class Newmark(Stepper):
     def __post_init__(self) -> None:
         super().__post_init__()
         s, dt = self.system, self.dt
+        if s.grounded is not None:
+            raise StepError('newmark: dashpots to ground (a moving window\'s ends) need an explicit scheme')
         damping = s.alpha * s.mass + s.beta * s.stiffness
         if s.damping is not None:
             damping = damping + s.damping

@@ -139,11 +139,13 @@ class CatenaryMessages:
     records them, a batch of runs (catenary_sim.batch) records them alone. At step k: each pantograph's
     Uplift, /clock at t_k, the uplift at the supports (every step), a snapshot of the contact wire every
     ``snapshot_period`` (s; nodes about ``snapshot_spacing`` m apart) and the lock-step status every
-    ``status_period`` (s)."""
+    ``status_period`` (s). Positions are along the line: a moving window's state and supports say where
+    the window is."""
 
     def __init__(self, side: CatenarySide, snapshot_period: float = 0.02, status_period: float = 0.1,
                  snapshot_spacing: float = 1.0):
         mesh = side.model.mesh
+        self._dynamics = side.dynamics
         self._exchange_ns = side.exchange_ns
         self.support_nodes = mesh.interior_supports
         grid = np.arange(0.0, mesh.x[-1] + snapshot_spacing / 2, snapshot_spacing)
@@ -168,7 +170,8 @@ class CatenaryMessages:
         state_class = m.message_class(m.CATENARY_STATE)
         nodes = {'/catenary/supports': self.support_nodes, '/catenary/state': self.snapshot_nodes}
         return [('/clock', m.message_class(m.CLOCK)(clock=m.stamp(stamp)))] + [
-            (topic, state_class(header=m.header(stamp, FRAME), step=step, position=self._node_positions[topic],
+            (topic, state_class(header=m.header(stamp, FRAME), step=step,
+                                position=self._node_positions[topic] + self._dynamics.origin,
                                 uplift=displacement(nodes[topic]))) for topic in topics]
 
     def status(self, step: int, pantographs: int, counts: dict[str, int], wall: float) -> Any:

@@ -1,0 +1,172 @@
+"""The moving window: the catenary integrated only over a few spans around the pantographs, moving with them.
+
+On a HIL rig the pantograph stands still and the line runs past it for as long as the test lasts, so the
+cost of a step must not grow with the line's length. A catenary is periodic span by span, so a window of N
+spans (``line.window_spans``) is one model, assembled once (catenary_sim.model.build_model with
+``window_spans``): its ends are cuts through the line that absorb the waves running out of them (a dashpot
+√(T·ρ) on each wire), not anchors that reflect them.
+
+The window follows the train. Its first span is placed so that the middle of the train (the midpoint of the
+first and last contact points) lies in span ``(N − 1) // 2`` of it: one span behind and one ahead for N = 3,
+the extra span ahead for an even N (the waves a pantograph sends ahead run away from it at c − V only, the
+ones behind at c + V). When the middle of the train crosses into the next span, the window moves on by one
+span: every DOF takes the state (u, v, a) of the DOF one span ahead of it, and the new last span starts at
+rest in its design geometry, which is its static equilibrium (no load has reached it). The state behind the
+window is dropped. That is one gather per state array over preallocated buffers: no assembly, no
+allocation.
+
+Beyond the line's own ends the window continues the line periodically: it never meets the anchors, so it is
+meant for the analysis window of a long line (its run-in spans included) or an endless line.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from catenary_sim.config import Line
+from catenary_sim.mesh import CONTACT, MESSENGER, Array, IntArray
+from catenary_sim.model import CatenaryModel
+from catenary_sim.steppers import ExplicitStepper
+
+
+class WindowError(ValueError):
+    """A window that cannot hold the train (too few spans for the pantographs' spread)."""
+
+
+def shift_source(model: CatenaryModel) -> IntArray:
+    """For each reduced DOF of a window model, the reduced DOF one span ahead along the same wire, same
+    component, whose state it takes when the window moves on by a span; −1 where that lies beyond the
+    window (the new span, at rest)."""
+    mesh, dofs = model.mesh, model.dofs
+    per_span = int(mesh.support_nodes[1] - mesh.support_nodes[0])
+    nodes = len(mesh.x)
+    expected = mesh.x[per_span:] - mesh.x[:-per_span]
+    if not np.allclose(expected, model.scenario.line.span_length, rtol=0, atol=1e-9):
+        raise WindowError('the window mesh is not periodic span by span')
+    reduced_of_full = model.reduced_index
+    node = np.arange(dofs.size) % dofs.per_wire // dofs.dofs_per_node
+    ahead = np.where(node + per_span < nodes, np.arange(dofs.size) + per_span * dofs.dofs_per_node, -1)
+    source = np.full(model.n_dofs, -1, dtype=np.int64)
+    independent = reduced_of_full >= 0
+    source[reduced_of_full[independent]] = np.where(ahead[independent] >= 0,
+                                                    reduced_of_full[np.maximum(ahead[independent], 0)], -1)
+    return source
+
+
+class MovingWindow:
+    """Where a window model lies along the line, and its move by whole spans as the train runs on.
+
+    On a finite line the window stays on the line: where it reaches one of the line's ends, that end of the
+    window is the line's anchor (its end DOFs held fixed, catenary_sim.steppers.ExplicitStepper.set_fixed)
+    instead of a cut, so a window as long as the line is the whole line, and a train starting at an anchor
+    starts as it does on the whole line."""
+
+    def __init__(self, model: CatenaryModel):
+        line = model.scenario.line
+        mesh, dofs = model.mesh, model.dofs
+        self.spans = len(mesh.support_nodes) - 1
+        self.span_length = line.span_length
+        self.behind = (self.spans - 1) // 2
+        """Spans of the window behind the one that holds the middle of the train."""
+        self.last_first_span = line.spans - self.spans
+        """The window's first span when its end is the line's far anchor."""
+        self.first_span = 0
+        """Index along the line (span 0 starts at x = 0) of the window's first span."""
+        source = shift_source(model)
+        self._source = np.maximum(source, 0)
+        self._keep = (source >= 0).astype(float)
+        self._buffer = np.empty(model.n_dofs)
+        components = (0, 1) if line.anchors == 'clamped' else (0,)
+        reduced = model.reduced_index
+
+        def end_dofs(node: int) -> IntArray:
+            full = np.array([dofs(wire, node, c) for wire in (MESSENGER, CONTACT) for c in components])
+            return reduced[full][reduced[full] >= 0]
+
+        self._ends = (end_dofs(0), end_dofs(len(mesh.x) - 1))
+        """Reduced DOFs the line's anchors hold when they are the window's first or last support."""
+        self.shifts = 0
+        """Spans the window has moved on since it was placed."""
+
+    @property
+    def origin(self) -> float:
+        """Position along the line (m) of the window's x = 0."""
+        return self.first_span * self.span_length
+
+    @property
+    def anchored(self) -> tuple[bool, bool]:
+        """Whether the window's first and its last support are the line's anchors."""
+        return self.first_span == 0, self.first_span == self.last_first_span
+
+    @property
+    def fixed_dofs(self) -> IntArray:
+        """The reduced DOFs the line's anchors hold now."""
+        return np.concatenate([dofs for dofs, held in zip(self._ends, self.anchored) if held] + [np.zeros(0, int)])
+
+    def local(self, positions: Array) -> Array:
+        """Positions along the line (m) in the window's coordinates (m)."""
+        return np.asarray(positions, dtype=float) - self.origin
+
+    def place(self, positions: Array, stepper: ExplicitStepper) -> None:
+        """Put the window around contact points at ``positions`` (m along the line)."""
+        self.first_span = self._first_span(positions)
+        self._hold_ends(stepper)
+        self._check(positions)
+
+    def follow(self, positions: Array, stepper: ExplicitStepper) -> int:
+        """Move the window on as far as the contact points at ``positions`` (m) need, shifting the stepper's
+        state in place; returns the number of spans moved."""
+        moved = 0
+        state = stepper.state
+        while self._first_span(positions) > self.first_span:
+            for values in (state.u, state.v, state.a):
+                np.take(values, self._source, out=self._buffer)
+                np.multiply(self._buffer, self._keep, out=values)
+            self.first_span += 1
+            moved += 1
+        if moved:
+            self.shifts += moved
+            self._hold_ends(stepper)
+            self._check(positions)
+        return moved
+
+    def _first_span(self, positions: Array) -> int:
+        middle = 0.5 * (float(np.max(positions)) + float(np.min(positions)))
+        ideal = math.floor(middle / self.span_length) - self.behind
+        return min(max(ideal, 0), self.last_first_span)
+
+    def _hold_ends(self, stepper: ExplicitStepper) -> None:
+        for dofs, held in zip(self._ends, self.anchored):
+            stepper.set_fixed(dofs, held)
+
+    def _check(self, positions: Array) -> None:
+        """Every contact point on the window, and at least half a span from a cut end."""
+        local = self.local(positions)
+        margin = 0.5 * self.span_length
+        rear, front = self.anchored
+        if local.min() < (0.0 if rear else margin) or local.max() > self.spans * self.span_length - (
+                0.0 if front else margin):
+            spread = float(np.ptp(positions))
+            raise WindowError(f'line.window_spans: got {self.spans}; the pantographs, {spread:g} m from first '
+                              f'to last, need at least {minimum_spans(spread, self.span_length)} spans '
+                              '(each half a span or more from the window\'s cut ends)')
+
+
+def window_spans(line: Line) -> int | None:
+    """The spans of the moving window a run integrates, or None for the whole line (no window, or one at
+    least as long as the line: that is the line)."""
+    spans = line.window_spans
+    return None if spans is None or spans >= line.spans else spans
+
+
+def minimum_spans(spread: float, span_length: float) -> int:
+    """The fewest window spans that keep contact points ``spread`` m apart (first to last) at least half a
+    span inside the window wherever the middle of the train lies in its span."""
+    spans = 3
+    while True:
+        behind = (spans - 1) // 2
+        room = 0.5 * spread / span_length + 0.5
+        if behind >= room and spans - behind - 1 >= room:
+            return spans
+        spans += 1
