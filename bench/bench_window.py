@@ -8,7 +8,7 @@ the default (Fm within 0.5 %, σ within 2 %, max and min within 3 %, uplift with
 long as the line is the line (it is run as such).
 
 ``cost``: µs per exchange step (the catenary's advance with its moving points, a pantograph answering; best
-of several repeats of 500 steps, after 500 to warm up) and the process's peak RSS, for lines of 20, 200 and
+of 3 repeats of 200 steps, after 100 to warm up) and the process's peak RSS, for lines of 20, 200 and
 2 000 spans with the window, and the whole line's beside it for 20 and 200 spans. Each case in a fresh
 process.
 
@@ -34,13 +34,13 @@ from catenary_sim.model import build_model
 from catenary_sim.runner import run_in_process
 from catenary_sim.simulation import CatenarySide, RunSettings, exchange, make_pantographs
 from catenary_sim.units import KMH
-from catenary_sim.window import window_spans
+from catenary_sim.window import DEFAULT_WINDOW_SPANS, window_spans
 
 RULE = {'mean_N': 0.005, 'std_N': 0.02, 'max_N': 0.03, 'min_N': 0.03, 'max_uplift_mm': 0.03}
 """The default window's rule: each statistic's largest relative change against the whole line."""
 STATISTICS = tuple(RULE)
 CASES = ('pantocat:320', 'en50318_2002_like:250', 'en50318_2002_like:300')
-WARM_UP, MEASURED, REPEATS = 500, 500, 5
+WARM_UP, MEASURED, REPEATS = 100, 200, 3
 
 
 def accuracy_run(case: str, window: int | None) -> dict:
@@ -62,7 +62,8 @@ def cost_run(name: str, spans: int, window: int | None) -> dict:
     if window is not None:
         values['line.window_spans'] = window
     scenario = with_values(load_scenario(name), values, f'{spans} spans')
-    settings = RunSettings.from_scenario(scenario, start=scenario.line.span_length * min(10, spans // 2),
+    start = scenario.line.span_length * min(10, spans // 2)
+    settings = RunSettings.from_scenario(scenario, start=start, end=start + 5 * scenario.line.span_length,
                                          safety_limits=False)
     side = CatenarySide(build_model(scenario, window_spans(scenario.line)), settings)
     pantographs = make_pantographs(scenario, settings)
@@ -139,13 +140,13 @@ def main() -> None:
     parser.add_argument('--windows', nargs='+', type=int, default=[3, 5, 8, 12])
     parser.add_argument('--workers', type=int, default=2)
     parser.add_argument('--scenario', default='pantocat')
-    parser.add_argument('--window', type=int, default=None, help='cost: the window (default: the shipped one)')
+    parser.add_argument('--window', type=int, default=None, help=f'cost: the window (default {DEFAULT_WINDOW_SPANS})')
     parser.add_argument('--spans', nargs='+', type=int, default=[20, 200, 2000])
     args = parser.parse_args()
     if args.study == 'accuracy':
         accuracy(args.cases, args.windows, args.workers)
     else:
-        cost(args.scenario, args.window or load_scenario(args.scenario).line.window_spans or 8, args.spans)
+        cost(args.scenario, args.window or DEFAULT_WINDOW_SPANS, args.spans)
 
 
 if __name__ == '__main__':

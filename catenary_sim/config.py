@@ -48,6 +48,12 @@ class Wire:
         """Transverse wave speed c = √(T/ρ) of the wire as a string, m/s."""
         return (self.tension / self.linear_mass) ** 0.5
 
+    @property
+    def impedance(self) -> float:
+        """Transverse wave impedance √(T·ρ) of the wire as a string, N·s/m: the force per unit vertical
+        velocity of a wave running along it, so a dashpot of it at a cut absorbs the wave."""
+        return (self.tension * self.linear_mass) ** 0.5
+
 
 @dataclass(frozen=True)
 class Line:

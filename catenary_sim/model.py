@@ -17,7 +17,6 @@ u_full = T u: the full DOFs number every node of both wires, the reduced ones on
 from __future__ import annotations
 
 import functools
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -183,7 +182,7 @@ def build_model(scenario: Scenario, window_spans: int | None = None) -> Catenary
     if cut_ends:
         end_dampers = np.zeros(dofs.size)
         for wire, properties in ((MESSENGER, scenario.messenger_wire), (CONTACT, scenario.contact_wire)):
-            end_dampers[dofs(wire, mesh.anchors)] = math.sqrt(properties.tension * properties.linear_mass)
+            end_dampers[dofs(wire, mesh.anchors)] = properties.impedance
     rigid = drop.model == 'rigid'
     no_ties = np.zeros(0, dtype=int)
     transform = _constraint_transform(dofs.size, np.concatenate([np.zeros(0, dtype=int), *fixed]),

@@ -24,10 +24,18 @@ import math
 
 import numpy as np
 
-from catenary_sim.config import Line
+from catenary_sim.assembly import assemble_wire
+from catenary_sim.config import Line, Wire
+from catenary_sim.elements import WireElement
 from catenary_sim.mesh import CONTACT, MESSENGER, Array, IntArray
 from catenary_sim.model import CatenaryModel
-from catenary_sim.steppers import ExplicitStepper
+from catenary_sim.steppers import CentralDifference, ExplicitStepper, SecondOrderSystem, stable_step
+
+
+DEFAULT_WINDOW_SPANS = 6
+"""The window a study would choose: the shortest that keeps the whole line's Fm within 0.5 %, σ within 2 %,
+max and min within 3 % and the supports' uplift within 3 % on PantoCat at 320 km/h and the EN 50318:2002-like
+case at 250 and 300 km/h (bench/bench_window.py; 5 spans misses PantoCat's minimum by 8 %)."""
 
 
 class WindowError(ValueError):
@@ -170,3 +178,51 @@ def minimum_spans(spread: float, span_length: float) -> int:
         if behind >= room and spans - behind - 1 >= room:
             return spans
         spans += 1
+
+
+def wire_end_reflection(wire: Wire, element: WireElement, element_length: float, frequency: float,
+                        end: str = 'absorbing') -> float:
+    """What of a wave pulse comes back from a wire's end, as a fraction of the pulse: the largest difference,
+    at the point where the pulse is sent, between a wire ending at a given distance and the same wire four
+    times as long (whose far end is too far to answer in the time observed), over the largest response
+    there before any echo; observed until the first echo has passed (the pulse lasts 3/f, the echo comes
+    after length / c).
+
+    The wire (tension, mass, bending) on elements of ``element_length`` (m), anchored at x = 0 in both (so
+    that end's echo is the same in both and cancels), 4 wavelengths long (at least 40 m) so that the pulse
+    has passed before its echoes come; the pulse is a Ricker wavelet of force centred on ``frequency`` (Hz)
+    at the middle of the short wire. ``end``: 'absorbing' (the window's cut: a dashpot
+    √(T·ρ) on the displacement, the rotation free) or 'fixed' (the displacement held, an anchor). Central
+    differences at a fifth of the stable step, the same for both wires."""
+    k = element.dofs_per_node
+    length = max(40.0, 4.0 * wire.wave_speed / frequency)
+
+    def assembled(span: float) -> tuple[SecondOrderSystem, int]:
+        nodes = round(span / element_length) + 1
+        matrices = assemble_wire(element, np.linspace(0.0, span, nodes), wire.tension, wire.bending_stiffness,
+                                 wire.linear_mass, lumped=True)
+        grounded = np.zeros(matrices.stiffness.shape[0])
+        if span == length and end == 'absorbing':
+            grounded[(nodes - 1) * k] = wire.impedance
+        return SecondOrderSystem(matrices.mass, matrices.stiffness, grounded=grounded), (nodes - 1) * k
+
+    short, long = assembled(length), assembled(4 * length)
+    dt = 0.2 * min(stable_step(system, 'central-difference') for system, _ in (short, long))
+    middle = round(length / element_length / 2) * k
+    responses = []
+    for system, last in (short, long):
+        stepper = CentralDifference(system, dt)
+        zero = np.zeros(system.size)
+        stepper.start(zero, zero, zero)
+        stepper.set_fixed(np.array([0]), True)
+        if system is short[0] and end == 'fixed':
+            stepper.set_fixed(np.array([last]), True)
+        force, response = np.zeros(system.size), []
+        for step in range(round(1.75 * length / wire.wave_speed / dt)):   # the first echo: 1 to 1.75 length / c
+            phase = (math.pi * frequency * ((step + 0.5) * dt - 1.5 / frequency)) ** 2
+            force[middle] = (1.0 - 2.0 * phase) * math.exp(-phase)
+            stepper.advance(force)
+            response.append(stepper.state.u[middle])
+        responses.append(np.array(response))
+    before_echoes = round(length / wire.wave_speed / dt)
+    return float(np.abs(responses[0] - responses[1]).max() / np.abs(responses[1][:before_echoes]).max())

@@ -20,7 +20,7 @@ from typing import Any
 
 from catenary_sim.cli.errors import USER_ERRORS
 from catenary_sim.cli.run import ProgressLine, add_run_options, default_directory, format_summary, \
-    interrupt_on_sigterm, settings_from_args
+    interrupt_on_sigterm, scenario_from_args, settings_from_args
 from catenary_sim.config import DEFAULT_SCENARIO, load_scenario
 from catenary_sim.cli.hil import add_relay_and_rig_options, add_relay_options, relay_arguments, \
     relay_from_args, rig_arguments
@@ -149,7 +149,7 @@ def catenary_node_main(argv: Sequence[str] | None = None) -> int:
 
     def run() -> int:
         transport = node_transport(args, argv, 'catenary_node')
-        scenario = load_scenario(args.scenario)
+        scenario = scenario_from_args(args.scenario, args)
         settings = settings_from_args(scenario, args)
         directory = args.out or default_directory(scenario.name, settings)
         progress = ProgressLine(f'catenary_node {scenario.name}')
@@ -228,7 +228,7 @@ def node_arguments(args: argparse.Namespace) -> list[str]:
     flags += ['--scenario', args.config, '--stepper', args.stepper,
              '--exchange-step', repr(args.exchange_step), '--modal-fmax', repr(args.modal_fmax),
              '--domain', str(args.domain), '--timeout', repr(args.timeout)]
-    for name in ('speed', 'pantographs', 'spacing', 'start', 'time_step', 'dds_config'):
+    for name in ('speed', 'pantographs', 'spacing', 'start', 'time_step', 'window_spans', 'dds_config'):
         value = getattr(args, name)
         if value is not None:
             flags += [f'--{name.replace("_", "-")}', str(value) if isinstance(value, Path) else repr(value)]
@@ -245,7 +245,7 @@ def _exit_status(code: int) -> int:
 
 
 def launch(args: argparse.Namespace) -> int:
-    scenario = load_scenario(args.config)
+    scenario = scenario_from_args(args.config, args)
     settings = settings_from_args(scenario, args)
     directory = args.out or default_directory(scenario.name, settings)
     if Path(directory).exists():

@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from catenary_sim.config import DEFAULT_SCENARIO, load_scenario
+from catenary_sim.config import DEFAULT_SCENARIO, Scenario, load_scenario, with_values
 from catenary_sim.dynamics import DEFAULT_MODAL_FMAX
 from catenary_sim.nodes.catenary import SafeHoldError
 from catenary_sim.nodes.relay import RelaySettings
@@ -40,6 +40,19 @@ def add_run_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--time-step', type=float, metavar='S',
                         help='catenary time step in s, dividing the exchange step (default: the largest stable '
                              'one with a 10 %% margin)')
+    parser.add_argument('--window-spans', type=int, metavar='N',
+                        help="integrate only N spans around the pantographs, moving with them (the scenario's "
+                             "line.window_spans; default: the scenario's, else the whole line)")
+
+
+def scenario_from_args(config: str, args: argparse.Namespace) -> Scenario:
+    """The scenario a run command names, with its command-line changes to the scenario itself
+    (``--window-spans``), validated as the file would be and kept in its text (so the bag reproduces it)."""
+    scenario = load_scenario(config)
+    spans = getattr(args, 'window_spans', None)
+    if spans is not None:
+        scenario = with_values(scenario, {'line.window_spans': spans}, f'a window of {spans} spans')
+    return scenario
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -205,7 +218,7 @@ def run_speeds(args: argparse.Namespace, scenario: Any) -> int:
 
 def run(args: argparse.Namespace) -> int:
     from catenary_sim.cli.hil import relay_from_args, rig_from_args
-    scenario = load_scenario(args.config)
+    scenario = scenario_from_args(args.config, args)
     if args.speed is not None and len(args.speed) > 1:
         return run_speeds(args, scenario)
     settings = settings_from_args(scenario, args)

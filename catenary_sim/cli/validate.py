@@ -5,8 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from catenary_sim.cli.run import add_run_options, execute, settings_from_args
-from catenary_sim.config import load_scenario
+from catenary_sim.cli.run import add_run_options, execute, scenario_from_args, settings_from_args
 from catenary_sim.validation import LABELS, RANGES, SCENARIO, Check, compare
 
 DISCLAIMER = ('A comparison with the published EN 50318:2002 ranges, run on inputs reconstructed from secondary '
@@ -33,7 +32,7 @@ def format_checks(checks: list[Check]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    scenario = load_scenario(SCENARIO)
+    scenario = scenario_from_args(SCENARIO, args)
     print(DISCLAIMER)
     checks: list[Check] = []
     for speed in RANGES:
