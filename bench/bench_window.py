@@ -58,7 +58,7 @@ def accuracy_run(case: str, window: int | None) -> dict:
 
 def cost_run(name: str, spans: int, window: int | None) -> dict:
     """µs per exchange step and peak RSS of a line of ``spans`` spans, with a window or whole."""
-    values: dict = {'line.spans': spans, 'line.analysis_spans': [1, 1]}
+    values: dict = {'line.spans': spans, 'line.analysis_spans': [spans, spans]}
     if window is not None:
         values['line.window_spans'] = window
     scenario = with_values(load_scenario(name), values, f'{spans} spans')
