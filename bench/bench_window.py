@@ -7,13 +7,18 @@ supports over the analysis window, each against the whole line's, and whether th
 the default (Fm within 0.5 %, σ within 2 %, max and min within 3 %, uplift within 3 %). A window at least as
 long as the line is the line (it is run as such).
 
+``reflection``: what comes back of a wave pulse (a Ricker wavelet of force, 2 to 50 Hz) from a cut end of each
+shipped scenario's wires (beams on 0.25 m elements; catenary_sim.window.wire_end_reflection), against an
+anchor.
+
 ``cost``: µs per exchange step (the catenary's advance with its moving points, a pantograph answering; best
 of 3 repeats of 200 steps, after 100 to warm up) and the process's peak RSS, for lines of 20, 200 and
 2 000 spans with the window, and the whole line's beside it for 20 and 200 spans. Each case in a fresh
 process.
 
     python bench/bench_window.py [accuracy] [--windows 3 5 8 12] [--cases pantocat:320 en50318_2002_like:250 ...]
-    python bench/bench_window.py cost [--scenario pantocat] [--window 5] [--spans 20 200 2000]
+    python bench/bench_window.py reflection
+    python bench/bench_window.py cost [--scenario pantocat] [--window 6] [--spans 20 200 2000]
 """
 from __future__ import annotations
 
@@ -34,7 +39,9 @@ from catenary_sim.model import build_model
 from catenary_sim.runner import run_in_process
 from catenary_sim.simulation import CatenarySide, RunSettings, exchange, make_pantographs
 from catenary_sim.units import KMH
-from catenary_sim.window import DEFAULT_WINDOW_SPANS, window_spans
+from catenary_sim.config import DEFAULT_WINDOW_SPANS
+from catenary_sim.elements import ELEMENTS
+from catenary_sim.window import window_spans, wire_end_reflection
 
 RULE = {'mean_N': 0.005, 'std_N': 0.02, 'max_N': 0.03, 'min_N': 0.03, 'max_uplift_mm': 0.03}
 """The default window's rule: each statistic's largest relative change against the whole line."""
@@ -124,6 +131,19 @@ def cost(name: str, window: int, spans: list[int]) -> None:
                   f"{row['shifts']} |", flush=True)
 
 
+def reflection() -> None:
+    frequencies = (2.0, 5.0, 10.0, 20.0, 50.0)
+    print('pulse returned from a wire end, % of the pulse (beam elements of 0.25 m): cut end (dashpot √(Tρ)) / anchor')
+    print('| wire | ' + ' | '.join(f'{f:g} Hz' for f in frequencies) + ' |')
+    print('|---|' + '---|' * len(frequencies))
+    for name in ('pantocat', 'en50318_2002_like'):
+        scenario = load_scenario(name)
+        for label, wire in (('contact wire', scenario.contact_wire), ('messenger wire', scenario.messenger_wire)):
+            cells = [f"{wire_end_reflection(wire, ELEMENTS['beam'], 0.25, f):.1%} / "
+                     f"{wire_end_reflection(wire, ELEMENTS['beam'], 0.25, f, 'fixed'):.0%}" for f in frequencies]
+            print(f'| {name} {label} | ' + ' | '.join(cells) + ' |', flush=True)
+
+
 def main() -> None:
     if sys.argv[1:2] == ['--one']:
         kind, *arguments = sys.argv[2:]
@@ -135,7 +155,7 @@ def main() -> None:
             print(json.dumps(cost_run(name, int(count), int(window) or None)))
         return
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('study', nargs='?', choices=('accuracy', 'cost'), default='accuracy')
+    parser.add_argument('study', nargs='?', choices=('accuracy', 'reflection', 'cost'), default='accuracy')
     parser.add_argument('--cases', nargs='+', default=list(CASES), metavar='NAME:KMH')
     parser.add_argument('--windows', nargs='+', type=int, default=[3, 5, 8, 12])
     parser.add_argument('--workers', type=int, default=2)
@@ -145,6 +165,8 @@ def main() -> None:
     args = parser.parse_args()
     if args.study == 'accuracy':
         accuracy(args.cases, args.windows, args.workers)
+    elif args.study == 'reflection':
+        reflection()
     else:
         cost(args.scenario, args.window or DEFAULT_WINDOW_SPANS, args.spans)
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import difflib
 import importlib.resources
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -22,6 +23,13 @@ ANCHORS = ('pinned', 'clamped')
 """Boundary conditions at the line's ends (Line.anchors)."""
 MIN_WINDOW_SPANS = 3
 """The shortest moving window (Line.window_spans): a span behind the pantograph, its own and one ahead."""
+DEFAULT_WINDOW_SPANS = 6
+"""The moving window of an endless line unless it gives one: the shortest that keeps the whole line's Fm
+within 0.5 %, σ within 2 %, max and min within 3 % and the supports' uplift within 3 % on PantoCat at
+320 km/h and the EN 50318:2002-like case at 250 and 300 km/h (bench/bench_window.py; 5 spans misses
+PantoCat's minimum by 8 %)."""
+ENDLESS = 'endless'
+"""``line.spans`` of a line without ends."""
 """The scenario a command runs when it is given none."""
 
 
@@ -59,7 +67,8 @@ class Wire:
 class Line:
     """Geometry of the line: ``spans`` spans of ``span_length`` (m), system height and presag (m)."""
 
-    spans: int
+    spans: int | None
+    """None: an endless line (``spans: endless``), run with a moving window only (a HIL rig's line)."""
     span_length: float
     system_height: float
     contact_wire_presag: float
@@ -70,12 +79,17 @@ class Line:
     or 'clamped' (no displacement, no rotation; beam elements only)."""
     window_spans: int | None = None
     """Dynamic runs integrate only this many spans around the pantographs, moving with them
-    (catenary_sim.window); None: the whole line."""
+    (catenary_sim.window); None: the whole line. An endless line always has one (by default
+    DEFAULT_WINDOW_SPANS)."""
+
+    @property
+    def endless(self) -> bool:
+        return self.spans is None
 
     @property
     def length(self) -> float:
-        """Total length of the line, m."""
-        return self.spans * self.span_length
+        """Total length of the line, m (inf for an endless line)."""
+        return math.inf if self.spans is None else self.spans * self.span_length
 
     @property
     def analysis_window(self) -> tuple[float, float]:
@@ -354,13 +368,22 @@ def _read_line(top: _Section) -> Line | None:
     s = top.section('line')
     if s is None:
         return None
-    spans = s.integer('spans', minimum=1)
+    endless = s.data.get('spans') == ENDLESS
+    spans = None
+    if endless:
+        s.used.add('spans')
+    elif isinstance(s.data.get('spans'), str):
+        s.raw('spans')
+        s.error('spans', f"got {s.data['spans']!r}; expected an integer ≥ 1 or '{ENDLESS}'")
+    else:
+        spans = s.integer('spans', minimum=1)
     span_length = s.quantity('span_length', 'length')
     system_height = s.quantity('system_height', 'length')
     presag = s.quantity('contact_wire_presag', 'length', allow_minimum=True, default=0.0)
     analysis = s.raw('analysis_spans', expected='[first, last] span numbers, counted from 1')
     anchors = s.choice('anchors', ANCHORS, default='pinned')
-    window_spans = s.integer('window_spans', minimum=MIN_WINDOW_SPANS, default=None)
+    window_spans = s.integer('window_spans', minimum=MIN_WINDOW_SPANS,
+                             default=DEFAULT_WINDOW_SPANS if endless else None)
     s.close()
     window: tuple[int, int] | None = None
     if analysis is not _MISSING:
@@ -375,8 +398,10 @@ def _read_line(top: _Section) -> Line | None:
         s.error('contact_wire_presag', f'got {presag:g} m; it must be smaller than the system height '
                 f'({system_height:g} m)')
         presag = None
-    values = (spans, span_length, system_height, presag, window, anchors)
-    return None if any(v is None for v in values) else Line(*values, window_spans)  # type: ignore[arg-type]
+    values = (span_length, system_height, presag, window, anchors)
+    if any(v is None for v in values) or (spans is None and not endless):
+        return None
+    return Line(spans, *values, window_spans)  # type: ignore[arg-type]
 
 
 def _read_discretisation(top: _Section) -> Discretisation | None:

@@ -132,6 +132,9 @@ def build_model(scenario: Scenario, window_spans: int | None = None) -> Catenary
     carries. The rotations stay free there (no moment): the wires' bending reaches √(EI/T) ≈ 0.1 m from an
     end, less than an element."""
     line, disc, drop = scenario.line, scenario.discretisation, scenario.droppers
+    if window_spans is None and line.endless:
+        raise ValueError('line.spans: endless; an endless line is run with a moving window only '
+                         '(statics and modal analysis need a line of so many spans)')
     cut_ends = window_spans is not None
     mesh = build_mesh(line.span_length, window_spans or line.spans, drop.positions_in_span, disc.element_length,
                       cut_ends)

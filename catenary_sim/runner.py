@@ -225,6 +225,10 @@ def run_summary(scenario: Scenario, settings: RunSettings, side: CatenarySide, n
         'static_start_forces_N': side.start_forces.tolist(),
         'pantograph_spacing_m': settings.spacing,
         'dofs': side.model.n_dofs,
+        'line_spans': scenario.line.spans if not scenario.line.endless else 'endless',
+        'moving_window': None if side.dynamics.window is None else {
+            'spans': side.dynamics.window.spans, 'shifts': side.dynamics.window.shifts,
+            'last_origin_m': side.dynamics.window.origin},
         'pantographs': statistics,
         'lockstep_dropped': dict(node.counts),
         'safe_hold': node.safe_hold,

@@ -129,6 +129,8 @@ class ElasticityProfile:
 def span_positions(model: CatenaryModel, span: int, step: float) -> Array:
     """Positions (m) across span number ``span`` (counted from 1), from support to support, ``step`` apart."""
     line = model.scenario.line
+    if line.endless:
+        raise ValueError('line.spans: endless; statics need a line of so many spans')
     if not 1 <= span <= line.spans:
         raise ValueError(f'span: got {span}; expected a span number from 1 to {line.spans}')
     if step <= 0:

@@ -32,12 +32,6 @@ from catenary_sim.model import CatenaryModel
 from catenary_sim.steppers import CentralDifference, ExplicitStepper, SecondOrderSystem, stable_step
 
 
-DEFAULT_WINDOW_SPANS = 6
-"""The window a study would choose: the shortest that keeps the whole line's Fm within 0.5 %, σ within 2 %,
-max and min within 3 % and the supports' uplift within 3 % on PantoCat at 320 km/h and the EN 50318:2002-like
-case at 250 and 300 km/h (bench/bench_window.py; 5 spans misses PantoCat's minimum by 8 %)."""
-
-
 class WindowError(ValueError):
     """A window that cannot hold the train (too few spans for the pantographs' spread)."""
 
@@ -77,8 +71,8 @@ class MovingWindow:
         self.span_length = line.span_length
         self.behind = (self.spans - 1) // 2
         """Spans of the window behind the one that holds the middle of the train."""
-        self.last_first_span = line.spans - self.spans
-        """The window's first span when its end is the line's far anchor."""
+        self.last_first_span = None if line.endless else line.spans - self.spans
+        """The window's first span when its end is the line's far anchor (None: an endless line)."""
         self.first_span = 0
         """Index along the line (span 0 starts at x = 0) of the window's first span."""
         source = shift_source(model)
@@ -105,6 +99,8 @@ class MovingWindow:
     @property
     def anchored(self) -> tuple[bool, bool]:
         """Whether the window's first and its last support are the line's anchors."""
+        if self.last_first_span is None:
+            return False, False
         return self.first_span == 0, self.first_span == self.last_first_span
 
     @property
@@ -142,7 +138,7 @@ class MovingWindow:
     def _first_span(self, positions: Array) -> int:
         middle = 0.5 * (float(np.max(positions)) + float(np.min(positions)))
         ideal = math.floor(middle / self.span_length) - self.behind
-        return min(max(ideal, 0), self.last_first_span)
+        return ideal if self.last_first_span is None else min(max(ideal, 0), self.last_first_span)
 
     def _hold_ends(self, stepper: ExplicitStepper) -> None:
         for dofs, held in zip(self._ends, self.anchored):
@@ -165,6 +161,8 @@ def window_spans(line: Line) -> int | None:
     """The spans of the moving window a run integrates, or None for the whole line (no window, or one at
     least as long as the line: that is the line)."""
     spans = line.window_spans
+    if line.endless:
+        return spans
     return None if spans is None or spans >= line.spans else spans
 
 

@@ -2,12 +2,15 @@
 accuracy against the whole line."""
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
 from catenary_sim import messages as m
 from catenary_sim.batch import run_batch
+from catenary_sim.cli import main
 from catenary_sim.config import ConfigError, with_values
 from catenary_sim.dynamics import CatenaryDynamics
 from catenary_sim.elements import ELEMENTS
@@ -15,7 +18,8 @@ from catenary_sim.model import build_model
 from catenary_sim.runner import run_in_process
 from catenary_sim.simulation import CatenarySide, RunError, RunSettings, exchange, make_pantographs
 from catenary_sim.units import KMH
-from catenary_sim.window import DEFAULT_WINDOW_SPANS, WindowError, minimum_spans, wire_end_reflection, window_spans
+from catenary_sim.config import DEFAULT_WINDOW_SPANS
+from catenary_sim.window import WindowError, minimum_spans, wire_end_reflection, window_spans
 from conftest import on_mesh
 
 
@@ -145,3 +149,34 @@ def test_window_dynamics_compiled_equal_the_reference_across_moves(scenarios):
     for field in ('u', 'v', 'a'):
         reference = getattr(runs[1].stepper.state, field)
         assert np.abs(getattr(runs[0].stepper.state, field) - reference).max() <= 1e-12 * np.abs(reference).max()
+
+
+def test_an_endless_line_runs_with_the_default_window(tmp_path, capsys):
+    # `--spans endless`: no anchors anywhere, the window of DEFAULT_WINDOW_SPANS moving on (from behind the
+    # line's x = 0: an endless line has no first support) for as long as --duration says.
+    out = tmp_path / 'endless'
+    assert main(['run', 'en50318_2002_like', '--spans', 'endless', '--duration', '1.0', '--out', str(out)]) == 0
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['complete'] and summary['line_spans'] == 'endless'
+    assert summary['exchange_steps'] == 1000
+    window = summary['moving_window']
+    assert window['spans'] == DEFAULT_WINDOW_SPANS and window['shifts'] == 1 and window['last_origin_m'] == -60.0
+    assert 'moving window of 6 spans of the endless line' in capsys.readouterr().out
+
+
+@pytest.mark.parametrize('arguments, message', [
+    (['--spans', 'forever'], "line.spans: got 'forever'; expected an integer ≥ 1 or 'endless'"),
+    (['--duration', '-1'], '--duration: got -1.0 s; expected a duration > 0 s'),
+    (['--window-spans', '1'], 'line.window_spans: got 1; expected an integer ≥ 3'),
+])
+def test_bad_window_options_are_reported_in_a_line(tmp_path, capsys, arguments, message):
+    assert main(['run', 'en50318_2002_like', '--out', str(tmp_path / 'x'), *arguments]) == 2
+    error = capsys.readouterr().err
+    assert message in error and 'Traceback' not in error
+
+
+def test_an_endless_line_has_no_whole_line_to_assemble(scenarios, capsys):
+    endless = with_values(scenarios['en50318_2002_like'], {'line.spans': 'endless'})
+    assert endless.line.endless and endless.line.window_spans == DEFAULT_WINDOW_SPANS
+    with pytest.raises(ValueError, match='line.spans: endless; an endless line is run with a moving window only'):
+        build_model(endless)

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import signal
 import sys
@@ -9,14 +10,15 @@ import time
 from pathlib import Path
 from typing import Any
 
-from catenary_sim.config import DEFAULT_SCENARIO, Scenario, load_scenario, with_values
+from catenary_sim.config import (DEFAULT_SCENARIO, DEFAULT_WINDOW_SPANS, ENDLESS, Scenario, load_scenario,
+                                 with_values)
 from catenary_sim.dynamics import DEFAULT_MODAL_FMAX
 from catenary_sim.nodes.catenary import SafeHoldError
 from catenary_sim.nodes.relay import RelaySettings
 from catenary_sim.rig import RigSettings
 from catenary_sim.batch import run_batch
 from catenary_sim.runner import RunResult, run_in_process
-from catenary_sim.simulation import DEFAULT_EXCHANGE_STEP, RunError, RunSettings
+from catenary_sim.simulation import DEFAULT_EXCHANGE_STEP, RunError, RunSettings, run_span
 from catenary_sim.steppers import STEPPERS
 from catenary_sim.units import KMH
 
@@ -43,16 +45,35 @@ def add_run_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--window-spans', type=int, metavar='N',
                         help="integrate only N spans around the pantographs, moving with them (the scenario's "
                              "line.window_spans; default: the scenario's, else the whole line)")
+    parser.add_argument('--spans', metavar=f'N|{ENDLESS}',
+                        help=f"the line's length in spans (the scenario's line.spans); {ENDLESS}: a line without "
+                             f'ends, run with a moving window (of {DEFAULT_WINDOW_SPANS} spans unless given)')
+    parser.add_argument('--duration', type=float, metavar='S',
+                        help='run for this long (s of simulated time) instead of up to the end of the analysis '
+                             'window')
 
 
 def scenario_from_args(config: str, args: argparse.Namespace) -> Scenario:
     """The scenario a run command names, with its command-line changes to the scenario itself
     (``--window-spans``), validated as the file would be and kept in its text (so the bag reproduces it)."""
     scenario = load_scenario(config)
-    spans = getattr(args, 'window_spans', None)
-    if spans is not None:
-        scenario = with_values(scenario, {'line.window_spans': spans}, f'a window of {spans} spans')
+    changes: dict[str, Any] = {}
+    if getattr(args, 'spans', None) is not None:
+        changes['line.spans'] = args.spans if args.spans == ENDLESS else _whole_number(args.spans)
+    if getattr(args, 'window_spans', None) is not None:
+        changes['line.window_spans'] = args.window_spans
+    if changes:
+        label = ', '.join(f'{path} {value}' for path, value in changes.items())
+        scenario = with_values(scenario, changes, label)
     return scenario
+
+
+def _whole_number(text: str) -> int | str:
+    """An option's whole number, or the text as given (the scenario's validation then names it)."""
+    try:
+        return int(text)
+    except ValueError:
+        return text
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -96,12 +117,18 @@ def settings_from_args(scenario: Any, args: argparse.Namespace, speed_kmh: float
     kmh = speed_kmh if speed_kmh is not None else getattr(args, 'speed', None)
     if isinstance(kmh, list):
         kmh, = kmh
-    return RunSettings.from_scenario(
+    settings = RunSettings.from_scenario(
         scenario, speed=None if kmh is None else kmh * KMH, pantographs=getattr(args, 'pantographs', None),
         spacing=getattr(args, 'spacing', None), stepper=args.stepper,
         exchange_step=args.exchange_step, catenary_time_step=args.time_step, modal_fmax=args.modal_fmax,
         start=args.start,
         safety_limits=not args.no_safety_limits)
+    duration = getattr(args, 'duration', None)
+    if duration is None:
+        return settings
+    if not duration > 0:
+        raise RunError(f'--duration: got {duration} s; expected a duration > 0 s')
+    return dataclasses.replace(settings, end=run_span(scenario, settings)[0] + settings.speed * duration)
 
 
 def default_directory(name: str, settings: RunSettings) -> Path:
@@ -165,9 +192,13 @@ STATISTICS = (('mean_N', 'Fm [N]'), ('std_N', 'sigma [N]'), ('stat_max_N', 'Fm+3
 
 def format_summary(summary: dict[str, Any]) -> str:
     """The table printed after a run."""
+    moving = summary.get('moving_window')
+    integrated = (f"{summary['dofs']} DOFs" if moving is None else
+                  f"{summary['dofs']} DOFs in a moving window of {moving['spans']} spans of the "
+                  f"{summary['line_spans']}{'' if summary['line_spans'] == 'endless' else '-span'} line")
     lines = [f"{summary['scenario']} at {summary['speed_kmh']:.0f} km/h, {summary['stepper']}, "
              f"exchange step {summary['exchange_step_s'] * 1e3:g} ms, catenary step "
-             f"{summary['catenary_time_step_s'] * 1e3:.4g} ms, {summary['dofs']} DOFs; window "
+             f"{summary['catenary_time_step_s'] * 1e3:.4g} ms, {integrated}; analysis window "
              f"{summary['analysis_window_m'][0]:g}-{summary['analysis_window_m'][1]:g} m, 20 Hz low-pass",
              '  '.join(f'{label:>11}' for _, label in (('', 'pantograph'),) + STATISTICS)]
     for p in summary['pantographs']:
