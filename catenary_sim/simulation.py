@@ -49,6 +49,9 @@ class RunSettings:
     safety_limits: bool = True
     """Check the scenario's safety limits (a breach stops the run with a safe hold); off for offline
     studies beyond a rig's limits."""
+    max_misses: int | None = None
+    """A run paced to the wall clock stops with a safe hold after more deadline misses than this (None: it
+    keeps going and counts them)."""
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, **overrides: object) -> RunSettings:
@@ -70,6 +73,8 @@ def check_settings(scenario: Scenario, settings: RunSettings) -> list[str]:
     if settings.pantographs > 1 and not settings.spacing > 0:
         problems.append(f'spacing: got {settings.spacing} m; {settings.pantographs} pantographs need a '
                         'spacing > 0 m')
+    if settings.max_misses is not None and settings.max_misses < 0:
+        problems.append(f'max_misses: got {settings.max_misses}; expected a count ≥ 0')
     if settings.stepper not in STEPPERS:
         problems.append(f'stepper: got {settings.stepper!r}; expected one of {", ".join(STEPPERS)}')
     if settings.contact not in CONTACT_MODELS:

@@ -180,3 +180,17 @@ def test_an_endless_line_has_no_whole_line_to_assemble(scenarios, capsys):
     assert endless.line.endless and endless.line.window_spans == DEFAULT_WINDOW_SPANS
     with pytest.raises(ValueError, match='line.spans: endless; an endless line is run with a moving window only'):
         build_model(endless)
+
+
+def test_a_launch_gives_every_node_the_window_and_the_line(tmp_path):
+    # The nodes of `catenary-sim launch` each load the scenario: each gets the options that change it.
+    from catenary_sim.cli import build_parser
+    from catenary_sim.cli.nodes import _catenary_parser, node_arguments
+    args = build_parser().parse_args(['launch', 'en50318_2002_like', '--spans', 'endless', '--window-spans', '5',
+                                      '--duration', '2', '--real-time', '--max-misses', '3'])
+    flags = node_arguments(args)
+    for option, value in (('--spans', 'endless'), ('--window-spans', '5'), ('--duration', '2.0'),
+                          ('--max-misses', '3')):
+        assert flags[flags.index(option) + 1] == value
+    node = _catenary_parser().parse_args(flags)
+    assert (node.spans, node.window_spans, node.duration, node.max_misses) == ('endless', 5, 2.0, 3)

@@ -229,7 +229,7 @@ def node_arguments(args: argparse.Namespace) -> list[str]:
              '--exchange-step', repr(args.exchange_step), '--modal-fmax', repr(args.modal_fmax),
              '--domain', str(args.domain), '--timeout', repr(args.timeout)]
     for name in ('speed', 'pantographs', 'spacing', 'start', 'time_step', 'window_spans', 'spans', 'duration',
-                 'dds_config'):
+                 'max_misses', 'dds_config'):
         value = getattr(args, name)
         if value is not None:
             flags += [f'--{name.replace("_", "-")}', str(value) if isinstance(value, (Path, str)) else repr(value)]

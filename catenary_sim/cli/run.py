@@ -33,6 +33,9 @@ def add_run_options(parser: argparse.ArgumentParser) -> None:
                         help=f'with --stepper modal: keep every mode below this (default {DEFAULT_MODAL_FMAX:g} Hz)')
     parser.add_argument('--real-time', action='store_true',
                         help='pace the exchange steps to the wall clock; record deadline misses and latency')
+    parser.add_argument('--max-misses', type=int, metavar='N',
+                        help='with --real-time: more than N deadline misses stop the run with a safe hold '
+                             '(default: keep going, counting them)')
     parser.add_argument('--no-safety-limits', action='store_true',
                         help="do not check the scenario's safety limits (an offline study beyond a rig's limits)")
     parser.add_argument('--start', type=float, metavar='M',
@@ -122,7 +125,10 @@ def settings_from_args(scenario: Any, args: argparse.Namespace, speed_kmh: float
         spacing=getattr(args, 'spacing', None), stepper=args.stepper,
         exchange_step=args.exchange_step, catenary_time_step=args.time_step, modal_fmax=args.modal_fmax,
         start=args.start,
-        safety_limits=not args.no_safety_limits)
+        safety_limits=not args.no_safety_limits, max_misses=args.max_misses)
+    if args.max_misses is not None and not args.real_time:
+        raise RunError(f'--max-misses: got {args.max_misses}; it limits the deadline misses of a paced run, '
+                       'so it needs --real-time')
     duration = getattr(args, 'duration', None)
     if duration is None:
         return settings
@@ -215,7 +221,9 @@ def format_summary(summary: dict[str, Any]) -> str:
         paced = f"real time: {timing['deadline_misses']} deadline misses in {timing['steps']} steps; " \
             if timing['paced'] else 'as fast as possible; '
         lines.append(f"{paced}loop latency p50 {timing['latency_p50_ms']:.3f} ms, p99 "
-                     f"{timing['latency_p99_ms']:.3f} ms, max {timing['latency_max_ms']:.3f} ms")
+                     f"{timing['latency_p99_ms']:.3f} ms, p99.9 {timing['latency_p999_ms']:.3f} ms, max "
+                     f"{timing['latency_max_ms']:.3f} ms; the catenary's compute per step p50 "
+                     f"{timing['compute_p50_ms']:.3f} ms, p99 {timing['compute_p99_ms']:.3f} ms")
     if summary.get('safe_hold'):
         lines.append(f"SAFE HOLD: {summary['safe_hold']}")
     state = 'complete' if summary['complete'] else f"INCOMPLETE ({summary['reason']}) at step " \

@@ -46,10 +46,14 @@ class LoopTiming:
     SWITCH_INTERVAL = 2e-4
     """s: while paced, other threads (the bag writer) hand the interpreter back this often (default 5 ms)."""
 
-    def __init__(self, period: float, pace: bool):
+    def __init__(self, period: float, pace: bool, max_misses: int | None = None):
+        """``max_misses``: when pacing, more deadline misses than this call for a safe hold (None: none)."""
         self.period = period
         self.pace = pace
+        self.max_misses = max_misses
         self.latencies: list[float] = []
+        self.compute: list[float] = []
+        """s per step: the catenary's own work (the wire state under the contact points, the advance)."""
         self.misses = 0
         self._saved: tuple[bool, float] | None = None
         self._origin = 0.0
@@ -89,23 +93,30 @@ class LoopTiming:
         if step > 0:
             self.latencies.append(time.perf_counter() - self._published)
 
-    def finished(self, step: int) -> None:
+    def finished(self, step: int) -> str | None:
+        """Step ``step`` is done; returns the reason for a safe hold if the misses pass ``max_misses``."""
         now = time.perf_counter()
         if step == 0:
             self._origin = now - self.period      # step 1 is due now
         elif self.pace and now > self._origin + (step + 1) * self.period:
             self.misses += 1
+            if self.max_misses is not None and self.misses > self.max_misses:
+                return (f'{self.misses} deadline misses by step {step}, more than the --max-misses '
+                        f'{self.max_misses} allowed at a {self.period * 1e3:g} ms exchange step')
+        return None
 
-    def summary(self) -> dict[str, float | int | bool]:
+    def summary(self) -> dict[str, float | int | bool | None]:
         return {'paced': self.pace, 'steps': len(self.latencies),
-                'deadline_misses': self.misses if self.pace else None, **percentiles_ms(self.latencies, 'latency')}
+                'deadline_misses': self.misses if self.pace else None, 'max_misses': self.max_misses,
+                **percentiles_ms(self.latencies, 'latency'), **percentiles_ms(self.compute, 'compute')}
 
 
 def percentiles_ms(durations: list[float], name: str) -> dict[str, float]:
-    """``<name>_p50_ms``, ``_p99_ms`` and ``_max_ms`` of durations in s (all 0 without any)."""
+    """``<name>_p50_ms``, ``_p99_ms``, ``_p999_ms`` (99.9 %) and ``_max_ms`` of durations in s (all 0
+    without any)."""
     values = np.array(durations) * 1e3 if durations else np.zeros(1)
     return {f'{name}_p50_ms': float(np.percentile(values, 50)), f'{name}_p99_ms': float(np.percentile(values, 99)),
-            f'{name}_max_ms': float(values.max())}
+            f'{name}_p999_ms': float(np.percentile(values, 99.9)), f'{name}_max_ms': float(values.max())}
 
 
 def uplift_topic(index: int) -> str:
@@ -214,7 +225,7 @@ class CatenaryNode:
         """``real_time``: pace the steps to the wall clock (step k published at t0 + k·Δtₓ); the loop's
         timing statistics are kept in ``timing`` either way."""
         self.side = side
-        self.timing = LoopTiming(side.settings.exchange_step, pace=real_time)
+        self.timing = LoopTiming(side.settings.exchange_step, pace=real_time, max_misses=side.settings.max_misses)
         self.record = record
         self.step = 0
         self.finished = False
@@ -237,6 +248,8 @@ class CatenaryNode:
                                 lambda message, index=i: self.on_hold_request(index, message))
         self.messages = CatenaryMessages(side, snapshot_period, status_period, snapshot_spacing)
         self._started: float | None = None
+        self._computed = 0.0
+        """s: the catenary's work on the current step so far."""
 
     @property
     def time_ns(self) -> int:
@@ -295,8 +308,13 @@ class CatenaryNode:
     def _advance(self) -> None:
         self.timing.answered(self.step)
         forces = np.array([f.force for f in self._forces])
+        began = time.perf_counter()
         self.side.advance(self.step, forces)
-        self.timing.finished(self.step)
+        self._computed += time.perf_counter() - began
+        self.timing.compute.append(self._computed)
+        if (overrun := self.timing.finished(self.step)) is not None:
+            self.hold('other', overrun)
+            return
         self._forces = [None] * len(self._forces)
         self.step += 1
         if self.step == self.side.steps:
@@ -308,7 +326,9 @@ class CatenaryNode:
     def _publish_step(self) -> None:
         self.timing.wait_for(self.step)
         stamp = self.time_ns
+        began = time.perf_counter()
         wire = self.side.wire_state(self.step)
+        self._computed = time.perf_counter() - began
         if (breach := wire_breach(self.limits, wire)) is not None:
             self.hold('limit', breach)
             return

@@ -1,0 +1,86 @@
+"""Real time: runs paced to the wall clock on an endless line with a moving window, and their deadline misses.
+
+Three set-ups, each ``--real-time`` for ``--duration`` s of simulated time at a 1 ms exchange step on the
+endless line (``--spans endless``) with a window of ``--window`` spans, recording on:
+(a) catenary and pantograph model in one process (``catenary-sim run``);
+(b) catenary and pantograph as separate processes over Cyclone DDS on loopback (``catenary-sim launch``);
+(c) the catenary in one process relaying over the rig UDP protocol to an emulated rig in another
+    (``catenary-sim run --relay udp`` and ``catenary-sim rig-emulator``).
+For each: deadline misses (count and share of the steps), the loop latency (uplift out → every answer in)
+p50 / p99 / p99.9 / max and the catenary's own compute per step p50 / p99 / max, from summary.json. Then (a) at
+2, 4 and 5 kHz (exchange steps of 0.5, 0.25, 0.2 ms). Nothing else should run on the machine.
+
+    python bench/bench_real_time.py [--scenario en50318_2002_like] [--window 6] [--duration 60]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import socket
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+CLI = [sys.executable, '-m', 'catenary_sim']
+NODES = [sys.executable, '-m', 'catenary_sim.nodes']
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(('127.0.0.1', 0))
+        return probe.getsockname()[1]
+
+
+def paced_run(command: list[str], options: list[str]) -> dict:
+    """A run's summary.json: ``command`` with the bag in a temporary folder."""
+    with tempfile.TemporaryDirectory() as folder:
+        out = Path(folder) / 'bag'
+        subprocess.run(command + options + ['--out', str(out)], check=True, stdout=subprocess.DEVNULL,
+                       stderr=subprocess.DEVNULL)
+        return json.loads((out / 'summary.json').read_text())
+
+
+def relayed_run(scenario: str, options: list[str]) -> dict:
+    port = free_port()
+    rig = subprocess.Popen(NODES + ['rig', '--scenario', scenario, '--listen', f'127.0.0.1:{port}'],
+                           stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    rig.stdout.readline()                       # "listening on ..." once it is bound
+    try:
+        return paced_run(CLI + ['run', scenario, '--relay', 'udp', '--rig', f'127.0.0.1:{port}'], options)
+    finally:
+        rig.wait(timeout=30)
+
+
+def row(label: str, summary: dict) -> str:
+    timing = summary['loop_timing']
+    share = timing['deadline_misses'] / max(timing['steps'], 1)
+    latency = ' / '.join(f"{timing[f'latency_{p}_ms']:.3f}" for p in ('p50', 'p99', 'p999', 'max'))
+    compute = ' / '.join(f"{timing[f'compute_{p}_ms']:.3f}" for p in ('p50', 'p99', 'max'))
+    return (f"| {label} | {timing['steps']} | {timing['deadline_misses']} ({share:.2%}) | {latency} | {compute} |")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--scenario', default='en50318_2002_like')
+    parser.add_argument('--window', type=int, default=6)
+    parser.add_argument('--duration', type=float, default=60.0)
+    parser.add_argument('--domain', type=int, default=91)
+    args = parser.parse_args()
+    line = ['--spans', 'endless', '--window-spans', str(args.window), '--real-time', '--duration',
+            repr(args.duration)]
+    print(f'{args.scenario}, endless line, window of {args.window} spans, {args.duration:g} s paced, recorded')
+    print('| set-up | steps | deadline misses | loop latency p50 / p99 / p99.9 / max [ms] | '
+          'catenary compute p50 / p99 / max [ms] |')
+    print('|---|---|---|---|---|')
+    print(row('(a) one process, 1 kHz', paced_run(CLI + ['run', args.scenario], line)), flush=True)
+    print(row('(b) two processes over DDS, 1 kHz',
+              paced_run(CLI + ['launch', args.scenario, '--domain', str(args.domain)], line)), flush=True)
+    print(row('(c) relay over UDP to an emulated rig, 1 kHz', relayed_run(args.scenario, line)), flush=True)
+    for step in (5e-4, 2.5e-4, 2e-4):
+        summary = paced_run(CLI + ['run', args.scenario], line + ['--exchange-step', repr(step)])
+        print(row(f'(a) one process, {1e-3 / step:g} kHz', summary), flush=True)
+
+
+if __name__ == '__main__':
+    main()
