@@ -62,7 +62,7 @@ def test_missing_field():
 def test_wrong_type():
     data = _base()
     data['line']['spans'] = 'ten'
-    assert _errors(data) == ["line.spans: got 'ten'; expected an integer ≥ 1"]
+    assert _errors(data) == ["line.spans: got 'ten'; expected an integer ≥ 1 or 'endless'"]
 
 
 @pytest.mark.parametrize('section, key, value, kind', [
