@@ -27,6 +27,7 @@
        without ROS; under ROS they use rclpy. -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-pytest-xdist</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

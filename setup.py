@@ -32,7 +32,8 @@ setup(
         'mcap>=1.1,<2',
         'numba>=0.58,<0.70',          # the compiled catenary sub-steps (catenary_sim.kernels)
     ],
-    extras_require={'test': ['pytest>=7.4,<10', 'pyarrow>=14,<25'], 'parquet': ['pyarrow>=14,<25']},
+    extras_require={'test': ['pytest>=7.4,<10', 'pytest-xdist>=3.5,<4', 'pyarrow>=14,<25'],
+                    'parquet': ['pyarrow>=14,<25']},
     zip_safe=False,
     entry_points={
         'console_scripts': [

@@ -33,9 +33,11 @@ def with_spans(scenario: Scenario, spans: int) -> Scenario:
     return dataclasses.replace(scenario, line=line)
 
 
-DOMAIN_BASE = 20 + os.getpid() % 66
-"""DDS domain ids of this test run: DOMAIN_BASE + 0 … 13 (≤ 98: outside the ephemeral port range), apart
-from other runs."""
+_WORKER = int(os.environ.get('PYTEST_XDIST_WORKER', 'gw0').removeprefix('gw') or 0)
+DOMAIN_BASE = 20 + 14 * (_WORKER % 4) + (0 if 'PYTEST_XDIST_WORKER' in os.environ else os.getpid() % 11)
+"""DDS domain ids of this test process: DOMAIN_BASE + 0 … 13 (≤ 98: outside the ephemeral port range). Each
+pytest-xdist worker has its own 14 (setup.cfg allows at most 4 workers); a run without workers is placed by
+its process id, apart from another such run."""
 
 
 def dds_domain(offset: int) -> int:

@@ -407,11 +407,13 @@ ROS = pytest.mark.skipif(not _rclpy_imports(), reason='rclpy does not import her
                                                       'is not sourced)')
 
 
-@pytest.mark.parametrize('interface, domain, transport', [
-    ('udp', dds_domain(10), 'dds'), ('topics', dds_domain(11), 'dds'),
-    pytest.param('topics', dds_domain(13), 'ros', marks=ROS), pytest.param('udp', dds_domain(13), 'ros', marks=ROS)])
-def test_relay_processes_reproduce_the_model_run_exactly(scenarios, tmp_path, interface, domain, transport):
-    processes = _hil_processes(tmp_path, domain, interface, 'seed_tgv', 'hil', transport=transport)
+@pytest.mark.parametrize('interface, domain_offset, transport', [
+    ('udp', 10, 'dds'), ('topics', 11, 'dds'),
+    pytest.param('topics', 13, 'ros', marks=ROS), pytest.param('udp', 13, 'ros', marks=ROS)])
+def test_relay_processes_reproduce_the_model_run_exactly(scenarios, tmp_path, interface, domain_offset, transport):
+    # the domain offset, not the id, in the parameters: each pytest-xdist worker has its own ids
+    processes = _hil_processes(tmp_path, dds_domain(domain_offset), interface, 'seed_tgv', 'hil',
+                               transport=transport)
     for name in ('catenary', 'pantograph', 'rig'):
         assert processes[name].wait(timeout=120) == 0, processes[name].communicate()
     assert 'hold: run complete' in processes['rig'].communicate()[0]
