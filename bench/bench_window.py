@@ -12,7 +12,8 @@ shipped scenario's wires (beams on 0.25 m elements; catenary_sim.window.wire_end
 anchor.
 
 ``cost``: µs per exchange step (the catenary's advance with its moving points, a pantograph answering; best
-of 3 repeats of 200 steps, after 100 to warm up) and the process's peak RSS, for lines of 20, 200 and
+of 3 repeats of 200 steps, after 100 to warm up), the same per catenary sub-step, the window's move by one
+span (best of 5) and the process's peak RSS, for lines of 20, 200 and
 2 000 spans with the window, and the whole line's beside it for 20 and 200 spans. Each case in a fresh
 process.
 
@@ -85,7 +86,25 @@ def cost_run(name: str, spans: int, window: int | None) -> dict:
         best = min(best, (time.perf_counter() - began) / MEASURED)
     return {'spans': spans, 'window': window, 'dofs': side.model.n_dofs, 'us_per_step': best * 1e6,
             'rss_mb': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-            'shifts': 0 if side.dynamics.window is None else side.dynamics.window.shifts}
+            'shifts': 0 if side.dynamics.window is None else side.dynamics.window.shifts,
+            'us_per_substep': best * 1e6 / side.dynamics.substeps,
+            'us_per_shift': None if side.dynamics.window is None else shift_time(side) * 1e6}
+
+
+def shift_time(side: CatenarySide) -> float:
+    """s: the best of 5 moves of the window by one span (a point in its middle span, one span further each
+    time; a 20-span line leaves room for 6)."""
+    window = side.dynamics.window
+    span = side.model.scenario.line.span_length
+    positions = np.array([window.origin + (window.behind + 0.5) * span])
+    best = np.inf
+    for _ in range(5):
+        positions = positions + span
+        began = time.perf_counter()
+        moved = window.follow(positions, side.dynamics.stepper)
+        best = min(best, time.perf_counter() - began)
+        assert moved == 1
+    return best
 
 
 def in_fresh_process(*arguments: str) -> dict:
@@ -119,16 +138,17 @@ def accuracy(cases: list[str], windows: list[int], workers: int) -> None:
 
 def cost(name: str, window: int, spans: list[int]) -> None:
     print(f'{name}: µs per exchange step (best of {REPEATS}×{MEASURED} steps) and peak RSS')
-    print('| spans | model | DOFs | µs / exchange step | peak RSS [MB] | window shifts |')
-    print('|---|---|---|---|---|---|')
+    print('| spans | model | DOFs | µs / exchange step | µs / sub-step | µs / window move | peak RSS [MB] | window shifts |')
+    print('|---|---|---|---|---|---|---|---|')
     for count in spans:
         for win in (window, None):
             if win is None and count > 200:
                 continue
             row = in_fresh_process('cost', name, str(count), str(win or 0))
             label = f'window of {win} spans' if win else 'whole line'
-            print(f"| {count} | {label} | {row['dofs']} | {row['us_per_step']:.1f} | {row['rss_mb']:.0f} | "
-                  f"{row['shifts']} |", flush=True)
+            move = '' if row['us_per_shift'] is None else f"{row['us_per_shift']:.1f}"
+            print(f"| {count} | {label} | {row['dofs']} | {row['us_per_step']:.1f} | {row['us_per_substep']:.1f} | "
+                  f"{move} | {row['rss_mb']:.0f} | {row['shifts']} |", flush=True)
 
 
 def reflection() -> None:

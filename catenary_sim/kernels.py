@@ -345,3 +345,15 @@ def wire_motion(shape, slope, design_height, design_slope, displacement, velocit
         height[j] = design_height[j] + displaced
         rate[j] = moving + speeds[j] * (design_slope[j] + turned)
     return height, rate
+
+
+@numba.njit(cache=True, nogil=True)
+def gather_states(source, u, v, a, gathered_u, gathered_v, gathered_a):
+    """``gathered_x[i]`` = ``x[source[i]]``, or 0 where ``source[i]`` < 0, for the state arrays u, v and a
+    (one-dimensional, of one length): a moving window's move by one span."""
+    for i in range(source.shape[0]):
+        j = source[i]
+        if j >= 0:
+            gathered_u[i], gathered_v[i], gathered_a[i] = u[j], v[j], a[j]
+        else:
+            gathered_u[i] = gathered_v[i] = gathered_a[i] = 0.0

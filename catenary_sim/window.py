@@ -12,11 +12,12 @@ the extra span ahead for an even N (the waves a pantograph sends ahead run away 
 ones behind at c + V). When the middle of the train crosses into the next span, the window moves on by one
 span: every DOF takes the state (u, v, a) of the DOF one span ahead of it, and the new last span starts at
 rest in its design geometry, which is its static equilibrium (no load has reached it). The state behind the
-window is dropped. That is one gather per state array over preallocated buffers: no assembly, no
-allocation.
+window is dropped. That is one compiled gather of the state into preallocated arrays, which then take the
+state's place (catenary_sim.kernels.gather_states): no assembly, no allocation.
 
-Beyond the line's own ends the window continues the line periodically: it never meets the anchors, so it is
-meant for the analysis window of a long line (its run-in spans included) or an endless line.
+On a finite line the window stops at the line's ends, and its end there is then the line's anchor (see
+MovingWindow); an endless line (``line.spans: endless``) has none, and a run on it costs the same per step
+however far it goes.
 """
 from __future__ import annotations
 
@@ -27,6 +28,7 @@ import numpy as np
 from catenary_sim.assembly import assemble_wire
 from catenary_sim.config import Line, Wire
 from catenary_sim.elements import WireElement
+from catenary_sim.kernels import gather_states
 from catenary_sim.mesh import CONTACT, MESSENGER, Array, IntArray
 from catenary_sim.model import CatenaryModel
 from catenary_sim.steppers import CentralDifference, ExplicitStepper, SecondOrderSystem, stable_step
@@ -75,10 +77,9 @@ class MovingWindow:
         """The window's first span when its end is the line's far anchor (None: an endless line)."""
         self.first_span = 0
         """Index along the line (span 0 starts at x = 0) of the window's first span."""
-        source = shift_source(model)
-        self._source = np.maximum(source, 0)
-        self._keep = (source >= 0).astype(float)
-        self._buffer = np.empty(model.n_dofs)
+        self._source = shift_source(model)
+        self._spare = tuple(np.empty(model.n_dofs) for _ in range(3))
+        """Arrays the moved state is gathered into; they then swap places with the stepper's."""
         components = (0, 1) if line.anchors == 'clamped' else (0,)
         reduced = model.reduced_index
 
@@ -88,6 +89,8 @@ class MovingWindow:
 
         self._ends = (end_dofs(0), end_dofs(len(mesh.x) - 1))
         """Reduced DOFs the line's anchors hold when they are the window's first or last support."""
+        self._held_ends = (False, False)
+        """Which of them the stepper holds now."""
         self.shifts = 0
         """Spans the window has moved on since it was placed."""
 
@@ -124,14 +127,14 @@ class MovingWindow:
         moved = 0
         state = stepper.state
         while self._first_span(positions) > self.first_span:
-            for values in (state.u, state.v, state.a):
-                np.take(values, self._source, out=self._buffer)
-                np.multiply(self._buffer, self._keep, out=values)
+            gather_states(self._source, state.u, state.v, state.a, *self._spare)
+            self._spare, (state.u, state.v, state.a) = (state.u, state.v, state.a), self._spare
             self.first_span += 1
             moved += 1
         if moved:
             self.shifts += moved
-            self._hold_ends(stepper)
+            if self.anchored != self._held_ends:
+                self._hold_ends(stepper)
             self._check(positions)
         return moved
 
@@ -141,7 +144,8 @@ class MovingWindow:
         return ideal if self.last_first_span is None else min(max(ideal, 0), self.last_first_span)
 
     def _hold_ends(self, stepper: ExplicitStepper) -> None:
-        for dofs, held in zip(self._ends, self.anchored):
+        self._held_ends = self.anchored
+        for dofs, held in zip(self._ends, self._held_ends):
             stepper.set_fixed(dofs, held)
 
     def _check(self, positions: Array) -> None:
