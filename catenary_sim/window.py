@@ -78,8 +78,9 @@ class MovingWindow:
         self.first_span = 0
         """Index along the line (span 0 starts at x = 0) of the window's first span."""
         self._source = shift_source(model)
-        self._spare = tuple(np.empty(model.n_dofs) for _ in range(3))
+        self._spare = tuple(np.zeros(model.n_dofs) for _ in range(3))
         """Arrays the moved state is gathered into; they then swap places with the stepper's."""
+        gather_states(self._source, *self._spare, *self._spare)     # compiled (or loaded) now, not mid-run
         components = (0, 1) if line.anchors == 'clamped' else (0,)
         reduced = model.reduced_index
 
