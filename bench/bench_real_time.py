@@ -16,20 +16,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import socket
 import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
-CLI = [sys.executable, '-m', 'catenary_sim']
-NODES = [sys.executable, '-m', 'catenary_sim.nodes']
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-        probe.bind(('127.0.0.1', 0))
-        return probe.getsockname()[1]
+from bench_relay import CLI, free_port, start_rig      # the rig-emulator process, as the relay benchmark starts it
 
 
 def paced_run(command: list[str], options: list[str]) -> dict:
@@ -43,9 +34,7 @@ def paced_run(command: list[str], options: list[str]) -> dict:
 
 def relayed_run(scenario: str, options: list[str]) -> dict:
     port = free_port()
-    rig = subprocess.Popen(NODES + ['rig', '--scenario', scenario, '--listen', f'127.0.0.1:{port}'],
-                           stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-    rig.stdout.readline()                       # "listening on ..." once it is bound
+    rig = start_rig(port, scenario)
     try:
         return paced_run(CLI + ['run', scenario, '--relay', 'udp', '--rig', f'127.0.0.1:{port}'], options)
     finally:
