@@ -21,9 +21,9 @@ from catenary_sim.mesh import CONTACT, Array, IntArray
 from catenary_sim.modal import Modes, compute_modes
 from catenary_sim.model import CatenaryModel
 from catenary_sim.statics import StaticSolver
-from catenary_sim.window import MovingWindow, WindowError
 from catenary_sim.steppers import (EXPLICIT, SecondOrderSystem, StepError, TensionOnlySprings, make_stepper,
                                    stable_step)
+from catenary_sim.window import MovingWindow, WindowError
 
 DEFAULT_MODAL_FMAX = 100.0
 """Hz: the modal scheme keeps every mode below this by default."""
