@@ -29,15 +29,20 @@ class StaticSolver:
         it lies on the line's anchor, catenary_sim.window); their rows and columns of K become the
         identity's and their loads are ignored, so they solve to exactly zero."""
         self.model = model
-        self._free = np.ones(model.n_dofs)
-        if fixed is not None:
+        stiffness, transform = model.stiffness, model.transform
+        self._free: Array | None = None
+        """1 on the DOFs that move, 0 on the held ones; None when none is held."""
+        if fixed is not None and len(fixed):
+            self._free = np.ones(model.n_dofs)
             self._free[fixed] = 0.0
-        held = sp.diags(self._free)
-        self._lu = factorise_spd(held @ model.stiffness @ held + sp.diags(1.0 - self._free))
+            held = sp.diags(self._free)
+            stiffness = held @ stiffness @ held + sp.diags(1.0 - self._free)
+            transform = transform @ held
+        self._lu = factorise_spd(stiffness)
         droppers = model.droppers
         self._tension_only = model.scenario.droppers.tension_only and len(droppers.lower) > 0
         if self._tension_only:
-            self._elongation = (droppers.elongation_operator(model.dofs.size) @ model.transform @ held).tocsr()
+            self._elongation = (droppers.elongation_operator(model.dofs.size) @ transform).tocsr()
             self._response = np.empty((model.n_dofs, len(droppers.lower)))
             """K⁻¹ Bᵀ, m per N of dropper force: a dropper's column solved the first time it goes slack."""
             self._solved = np.zeros(len(droppers.lower), dtype=bool)
@@ -47,7 +52,9 @@ class StaticSolver:
     def solve(self, loads: Array) -> tuple[Array, Array]:
         """Displacements (reduced DOFs × cases, m) for loads (reduced DOFs × cases, N), and for each case a
         mask of the droppers that went slack (droppers × cases)."""
-        loads = np.asarray(loads, dtype=float).reshape(self.model.n_dofs, -1) * self._free[:, None]
+        loads = np.asarray(loads, dtype=float).reshape(self.model.n_dofs, -1)
+        if self._free is not None:
+            loads = loads * self._free[:, None]
         linear = self._lu.solve(loads)
         if not self._tension_only:
             return linear, np.zeros((0, loads.shape[1]), dtype=bool)

@@ -60,14 +60,17 @@ def test_the_window_moves_every_state_one_span_back_and_adds_a_span_at_rest(scen
     assert window.follow(np.array([4.0 * span]), dynamics.stepper) == 1
     inside = full_x <= 3 * span + 1e-9
     for values, scale in ((state.u, 1.0), (state.v, 2.0), (state.a, 3.0)):
+        # the values are copied exactly; the expected ones add the span to a node's x, which differs from the
+        # node one span ahead by the rounding of the mesh's positions (1e-13 m), hence the 1e-9 bound
         assert np.allclose(values[inside], scale * (full_x[inside] + span + 1000.0 * wire[inside]), rtol=0, atol=1e-9)
         assert not values[~inside].any()
 
 
 def test_a_window_as_long_as_the_line_runs_as_the_whole_line(scenarios):
     # The window's ends held where they are the line's anchors (zero inverse mass instead of constrained
-    # DOFs, the static start on the same holds): the same forces as the whole line's model, to round-off
-    # (measured: 0 to 1e-12 N over 600 steps with slack droppers).
+    # DOFs, the static start on the same holds): the same forces as the whole line's model (measured:
+    # identical over 600 steps, forces up to 173 N). The bound, 1e-6 N, is room for round-off should the
+    # extra end DOFs ever change a sum's order, and far below any physical difference.
     scenario = on_mesh(scenarios['en50318_2002_like'], '1 m')
     settings = RunSettings.from_scenario(scenario, catenary_time_step=5e-4)
     whole = CatenarySide(build_model(scenario), settings)
