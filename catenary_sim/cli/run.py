@@ -57,8 +57,8 @@ def add_run_options(parser: argparse.ArgumentParser) -> None:
 
 
 def scenario_from_args(config: str, args: argparse.Namespace) -> Scenario:
-    """The scenario a run command names, with its command-line changes to the scenario itself
-    (``--window-spans``), validated as the file would be and kept in its text (so the bag reproduces it)."""
+    """The scenario a run command names, with its command-line changes to the scenario itself (``--spans``,
+    ``--window-spans``), validated as the file would be and kept in its text (so the bag reproduces it)."""
     scenario = load_scenario(config)
     changes: dict[str, Any] = {}
     if getattr(args, 'spans', None) is not None:
