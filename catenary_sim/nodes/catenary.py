@@ -93,6 +93,11 @@ class LoopTiming:
         if step > 0:
             self.latencies.append(time.perf_counter() - self._published)
 
+    def computed(self, step: int, duration: float) -> None:
+        """The catenary's own work on step ``step`` took ``duration`` s (the warm-up step not counted)."""
+        if step > 0:
+            self.compute.append(duration)
+
     def finished(self, step: int) -> str | None:
         """Step ``step`` is done; returns the reason for a safe hold if the misses pass ``max_misses``."""
         now = time.perf_counter()
@@ -311,7 +316,7 @@ class CatenaryNode:
         began = time.perf_counter()
         self.side.advance(self.step, forces)
         self._computed += time.perf_counter() - began
-        self.timing.compute.append(self._computed)
+        self.timing.computed(self.step, self._computed)
         if (overrun := self.timing.finished(self.step)) is not None:
             self.hold('other', overrun)
             return
