@@ -398,7 +398,11 @@ def _hil_processes(tmp_path, domain: int, interface: str, scenario: str, out: st
         return subprocess.Popen([*NODES, *arguments], env=environment, stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True)
 
-    return {'rig': start('rig', *common, '--interface', interface, '--listen', rig),
+    emulator = start('rig', *common, '--interface', interface, '--listen', rig)
+    emulator.stdout.readline()       # the rig first, ready ("listening on ...", "on topics ..."): a relay
+    # whose controller stays silent for a second at step 0 holds, and on a loaded machine (the suite's
+    # parallel workers) the rig's start-up alone can take that long
+    return {'rig': emulator,
             'pantograph': start('pantograph', *common, '--relay', interface, '--rig', rig, *relay_flags),
             'catenary': start('catenary', *common, '--out', str(tmp_path / out))}
 
