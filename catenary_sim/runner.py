@@ -100,13 +100,17 @@ def record_run(scenario: Scenario, settings: RunSettings, directory: Path, trans
             drive(node, transport, progress)
             if node.safe_hold is not None:
                 raise SafeHoldError(node.safe_hold)
-        except KeyboardInterrupt:
-            stopped = 'interrupted (Ctrl-C or SIGTERM)'
-            node.hold('interrupted', stopped)
         except Exception as error:
-            kind = 'safe hold' if isinstance(error, SafeHoldError) else type(error).__name__
-            stopped, failure = f'{kind}: {error}', error
-            node.hold('other', stopped)
+            if not _interrupt_in(error):
+                kind = 'safe hold' if isinstance(error, SafeHoldError) else type(error).__name__
+                stopped, failure = f'{kind}: {error}', error
+                node.hold('other', stopped)
+            else:
+                stopped = INTERRUPTED
+                node.hold('interrupted', stopped)
+        except KeyboardInterrupt:
+            stopped = INTERRUPTED
+            node.hold('interrupted', stopped)
         finally:
             node.timing.stop()
             held = _hold_signals()   # a second Ctrl-C or SIGTERM must not cut the closing short
@@ -118,6 +122,19 @@ def record_run(scenario: Scenario, settings: RunSettings, directory: Path, trans
     if failure is not None:
         raise failure
     return RunResult(directory, summary)
+
+
+INTERRUPTED = 'interrupted (Ctrl-C or SIGTERM)'
+
+
+def _interrupt_in(error: BaseException | None) -> bool:
+    """Whether an error is an interrupt (Ctrl-C, SIGTERM) handed back wrapped: a KeyboardInterrupt raised
+    while a compiled kernel was calling back into Python comes out of it as a SystemError caused by it."""
+    while error is not None:
+        if isinstance(error, KeyboardInterrupt):
+            return True
+        error = error.__cause__ or error.__context__
+    return False
 
 
 _CLOSING_SIGNALS = {signal.SIGINT, signal.SIGTERM}

@@ -12,7 +12,7 @@ from catenary_sim.model import build_model
 from catenary_sim.nodes.catenary import CatenaryNode, contact_force_topic, uplift_topic
 from catenary_sim.nodes.pantograph import PantographNode
 from catenary_sim.recording import SCENARIO_KEY, SeriesCollector, read_bag
-from catenary_sim.runner import pantograph_statistics, run_in_process
+from catenary_sim.runner import pantograph_statistics, record_run, run_in_process
 from catenary_sim.simulation import CatenarySide, RunError, RunSettings, exchange, make_pantographs
 from catenary_sim.steppers import StepError
 from catenary_sim.transport.inprocess import InProcessTransport
@@ -172,3 +172,17 @@ def test_the_start_is_a_command_line_option_and_reported(tmp_path):
     assert summary['start_m'] == 21.0 and summary['run_in_m'] == [105.0]
     assert summary['run_in_spans'] == [pytest.approx(105.0 / 63.0, rel=1e-12)]
     assert summary['static_start_forces_N'][0] == pytest.approx(5.5 * 9.80665, rel=1e-9)  # no roof spring
+
+
+def test_an_interrupt_wrapped_by_a_compiled_call_still_stops_the_run_as_an_interrupt(scenarios, tmp_path):
+    # A SIGTERM or Ctrl-C landing while a numba kernel calls back into Python comes out of it as a
+    # SystemError caused by the KeyboardInterrupt (seen once in the suite): the run must end as interrupted.
+    def drive(node, transport, progress):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as interrupt:
+            raise SystemError('returned a result with an exception set') from interrupt
+
+    scenario = scenarios['seed_tgv']
+    result = record_run(scenario, RunSettings.from_scenario(scenario), tmp_path / 'bag', InProcessTransport(), drive)
+    assert not result.summary['complete'] and 'interrupted' in result.summary['reason']
