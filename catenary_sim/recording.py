@@ -16,8 +16,6 @@ from typing import Any
 
 import numpy as np
 import yaml
-from mcap import records as mcap_records
-from mcap.stream_reader import StreamReader
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2 import StoragePlugin, Writer
 
@@ -205,6 +203,9 @@ def scan_mcap(path: Path) -> tuple[SeriesCollector, str | None]:
     The writer flushes its data in chunks of about 1 MiB, so a file cut short by a crash holds every
     message of its complete chunks; those of the chunk being filled are lost.
     """
+    from mcap import records as mcap_records   # the mcap reader: only for recovering a cut-short recording
+    from mcap.stream_reader import StreamReader
+
     collector = SeriesCollector()
     schemas: dict[int, str] = {}
     channels: dict[int, tuple[str, int]] = {}

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import shutil
 
 import pytest
 
@@ -44,3 +45,46 @@ def dds_domain(offset: int) -> int:
     """The DDS domain id ``offset`` (0 … 13) of this test run."""
     assert 0 <= offset <= 13
     return DOMAIN_BASE + offset
+
+
+def ros_missing() -> str | None:
+    """Why the ROS tests cannot run here (None if they can): they need rclpy, the built catenary_msgs, the
+    ros2 and colcon commands and this package in a sourced colcon workspace (for ``ros2 run``)."""
+    try:
+        import rclpy  # noqa: F401
+        import catenary_msgs  # noqa: F401
+        from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+    except ImportError as error:
+        return f'ROS 2 Jazzy with the catenary_msgs workspace is not sourced ({error})'
+    for command in ('ros2', 'colcon'):
+        if shutil.which(command) is None:
+            return f'no {command} command on PATH'
+    try:
+        get_package_prefix('catenary_sim')
+    except PackageNotFoundError:
+        return 'catenary_sim is not in a sourced colcon workspace (ros2 run cannot find it)'
+    return None
+
+
+def pytest_addoption(parser):
+    parser.addoption('--require-ros', action='store_true',
+                     help='a test marked ros that skips is a failure (the ROS step of CI: nothing is skipped '
+                          'there silently)')
+
+
+def pytest_collection_modifyitems(config, items):
+    reason = ros_missing()
+    if reason is None:
+        return
+    for item in items:
+        if item.get_closest_marker('ros') is not None:
+            item.add_marker(pytest.mark.skip(reason=reason))
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    report = outcome.get_result()
+    if report.skipped and item.config.getoption('--require-ros') and item.get_closest_marker('ros') is not None:
+        report.outcome = 'failed'
+        report.longrepr = f'skipped under --require-ros: {report.longrepr}'

@@ -24,17 +24,7 @@ BASE = dds_domain(0)
 """DDS domain ids of these tests: BASE + 0 … 9 (conftest.dds_domain)."""
 
 
-def _rclpy_imports() -> bool:
-    try:
-        import rclpy  # noqa: F401
-        import catenary_msgs  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
-TRANSPORTS = ['dds', pytest.param('ros', marks=pytest.mark.skipif(
-    not _rclpy_imports(), reason='rclpy does not import here (ROS 2 Jazzy with catenary_msgs is not sourced)'))]
+TRANSPORTS = ['dds', pytest.param('ros', marks=pytest.mark.ros)]
 
 
 def _example(msgtype: str):
@@ -221,7 +211,8 @@ def _default_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
-def test_launch_command_and_ctrl_c(tmp_path):
+@pytest.mark.parametrize('transport', TRANSPORTS)
+def test_launch_command_and_ctrl_c(tmp_path, transport):
     # catenary-sim launch starts the node processes over DDS; a terminal's Ctrl-C (SIGINT to the whole
     # process group) stops all of them, the catenary node leaving a closed bag and a summary saying so.
     # SIGINT's disposition is restored in the launcher: a shell without job control starts background jobs
@@ -229,8 +220,8 @@ def test_launch_command_and_ctrl_c(tmp_path):
     # it into KeyboardInterrupt.
     out = tmp_path / 'launched'
     launcher = subprocess.Popen([sys.executable, '-m', 'catenary_sim', 'launch', 'pantocat', '--domain', str(BASE + 9),
-                                 '--out', str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                start_new_session=True, preexec_fn=_default_sigint)
+                                 '--transport', transport, '--out', str(out)], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, start_new_session=True, preexec_fn=_default_sigint)
     deadline = time.monotonic() + 60
     while not out.exists() and time.monotonic() < deadline:
         time.sleep(0.05)

@@ -378,15 +378,6 @@ def _free_udp_port() -> int:
         return probe.getsockname()[1]
 
 
-def _rclpy_imports() -> bool:
-    try:
-        import catenary_msgs  # noqa: F401
-        import rclpy  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
 def _hil_processes(tmp_path, domain: int, interface: str, scenario: str, out: str, relay_flags: list[str] = (),
                    transport: str = 'dds'):
     """rig-emulator, pantograph_node --relay and catenary_node, as a HIL rig engineer starts them."""
@@ -407,13 +398,9 @@ def _hil_processes(tmp_path, domain: int, interface: str, scenario: str, out: st
             'catenary': start('catenary', *common, '--out', str(tmp_path / out))}
 
 
-ROS = pytest.mark.skipif(not _rclpy_imports(), reason='rclpy does not import here (ROS 2 Jazzy with catenary_msgs '
-                                                      'is not sourced)')
-
-
 @pytest.mark.parametrize('interface, domain_offset, transport', [
     ('udp', 10, 'dds'), ('topics', 11, 'dds'),
-    pytest.param('topics', 13, 'ros', marks=ROS), pytest.param('udp', 13, 'ros', marks=ROS)])
+    pytest.param('topics', 13, 'ros', marks=pytest.mark.ros), pytest.param('udp', 13, 'ros', marks=pytest.mark.ros)])
 def test_relay_processes_reproduce_the_model_run_exactly(scenarios, tmp_path, interface, domain_offset, transport):
     # the domain offset, not the id, in the parameters: each pytest-xdist worker has its own ids
     processes = _hil_processes(tmp_path, dds_domain(domain_offset), interface, 'seed_tgv', 'hil',

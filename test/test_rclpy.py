@@ -6,14 +6,13 @@ import time
 import numpy as np
 import pytest
 
-rclpy = pytest.importorskip('rclpy', reason='rclpy does not import here (ROS 2 Jazzy is not sourced)')
-pytest.importorskip('catenary_msgs', reason='the catenary_msgs interface package is not built/sourced')
+from catenary_sim import messages as m
 
-from catenary_sim import messages as m  # noqa: E402
-from catenary_sim.transport.ros import RclpyTransport  # noqa: E402
+pytestmark = pytest.mark.ros
 
 
 def test_messages_cross_between_rclpy_nodes():
+    from catenary_sim.transport.ros import RclpyTransport
     sender, receiver = RclpyTransport('test_sender'), RclpyTransport('test_receiver')
     received = []
     receiver.subscribe('/pantograph_0/uplift', m.UPLIFT, received.append)

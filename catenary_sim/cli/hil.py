@@ -168,13 +168,13 @@ def fill_rig_parser(parser: argparse.ArgumentParser) -> None:
 def rig_emulator(args: argparse.Namespace, stop: threading.Event | None = None, ros_argv: Sequence[str] = ()
                  ) -> int:
     """Serve one run's commands until a hold (or ``stop``); ``ros_argv``: ROS arguments for rclpy."""
-    from catenary_sim.cli.nodes import node_transport, uses_ros
+    from catenary_sim.cli.nodes import node_transport, pantograph_namespace, uses_ros
 
     # under ROS the node is made first: its parameters set the options (the interface among them)
-    transport = node_transport(args, list(ros_argv), 'rig_emulator') if uses_ros(args) else None
+    transport = node_transport(args, list(ros_argv), 'rig_emulator', pantograph_namespace) if uses_ros(args) else None
     try:
         if args.interface == 'topics' and transport is None:
-            transport = node_transport(args, [], 'rig_emulator')
+            transport = node_transport(args, [], 'rig_emulator', pantograph_namespace)
         return _serve_rig(args, stop, transport)
     finally:
         if transport is not None:

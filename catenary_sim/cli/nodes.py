@@ -56,14 +56,18 @@ def common_node_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--dds-config', type=Path, metavar='XML',
                         help='Cyclone DDS configuration file (default: CYCLONEDDS_URI if set, else the shipped '
                              'loopback-only configuration)')
-    parser.add_argument('--transport', choices=['auto', 'dds', 'ros'], default='auto',
-                        help='ros: rclpy in a sourced ROS 2 Jazzy (parameters also by --ros-args -p NAME:=VALUE '
-                             'and --params-file); dds: Cyclone DDS from PyPI, no ROS; auto (default): ros where '
-                             'rclpy imports, else dds')
+    add_transport_option(parser)
     parser.add_argument('--timeout', type=float, default=DEFAULT_TIMEOUT, metavar='S',
                         help=f'a peer silent this long is a fault (default {DEFAULT_TIMEOUT:g} s)')
     parser.add_argument('--startup-timeout', type=float, default=DEFAULT_STARTUP_TIMEOUT, metavar='S',
                         help=f'wait this long for the peers to appear (default {DEFAULT_STARTUP_TIMEOUT:g} s)')
+
+
+def add_transport_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('--transport', choices=['auto', 'dds', 'ros'], default='auto',
+                        help='ros: rclpy in a sourced ROS 2 Jazzy (parameters also by --ros-args -p NAME:=VALUE '
+                             'and --params-file); dds: Cyclone DDS from PyPI, no ROS; auto (default): ros where '
+                             'rclpy imports, else dds')
 
 
 def _catenary_parser() -> argparse.ArgumentParser:
@@ -110,20 +114,33 @@ def uses_ros(args: argparse.Namespace) -> bool:
     return args.transport == 'ros' or (args.transport == 'auto' and _rclpy_available())
 
 
-def node_transport(args: argparse.Namespace, argv: list[str], node_name: str) -> Any:
-    """The transport the flags ask for; under ROS its node's parameters override the flags of the same name."""
+def pantograph_namespace(args: argparse.Namespace) -> str:
+    """The ROS namespace of pantograph ``args.index``'s nodes (its pantograph node, its emulated rig)."""
+    return f'/pantograph_{args.index}'
+
+
+def node_transport(args: argparse.Namespace, argv: list[str], node_name: str,
+                   namespace: Callable[[argparse.Namespace], str] = lambda args: '/') -> Any:
+    """The transport the flags ask for; under ROS its node's parameters override the flags of the same name,
+    and the node is in ``namespace(args)`` unless ``--ros-args -r __ns:=...`` puts it elsewhere."""
     if not uses_ros(args):
         from catenary_sim.transport.dds import DdsTransport   # cyclonedds: only where DDS is used
 
         config = args.dds_config.read_text(encoding='utf-8') if args.dds_config else None
         return DdsTransport(args.domain, config)
     from catenary_sim.transport.ros import RclpyTransport
-    transport = RclpyTransport(node_name, args=['program', *argv])
-    for name, value in transport.parameters().items():
-        if not hasattr(args, name):
-            raise ValueError(f'parameter {name!r} is not one of {", ".join(sorted(vars(args)))}')
-        setattr(args, name, Path(value) if name == 'out' else value)
-    return transport
+    while True:
+        requested = namespace(args)
+        transport = RclpyTransport(node_name, requested, args=['program', *argv])
+        for name, value in transport.parameters().items():
+            if not hasattr(args, name):
+                transport.close()
+                raise ValueError(f'parameter {name!r} is not one of {", ".join(sorted(vars(args)))}')
+            setattr(args, name, Path(value) if name == 'out' else value)
+        # a parameter (index) may move the node: made again where it belongs, if no remapping placed it
+        if transport.node.get_namespace() != requested or namespace(args) == requested:
+            return transport
+        transport.close()
 
 
 def guarded(run: Callable[[], int], name: str) -> int:
@@ -172,7 +189,7 @@ def pantograph_node_main(argv: Sequence[str] | None = None) -> int:
     args, argv = parse_node_args(_pantograph_parser(), argv)
 
     def run() -> int:
-        transport = node_transport(args, argv, 'pantograph_node')
+        transport = node_transport(args, argv, 'pantograph_node', pantograph_namespace)
         scenario = load_scenario(args.scenario)
         relay = relay_from_args(args)
         try:
@@ -194,9 +211,9 @@ def pantograph_node_main(argv: Sequence[str] | None = None) -> int:
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        'launch', help='start catenary_node and N pantograph_node processes over DDS (loopback)',
+        'launch', help='start catenary_node and N pantograph_node processes over DDS (loopback) or ROS 2',
         description='Start one catenary_node and N pantograph_node processes lock-stepped over Cyclone DDS '
-                    '(bound to loopback by default), wait for them and print the summary. Ctrl-C stops all of '
+                    '(bound to loopback by default) or rclpy (--transport), wait for them and print the summary. Ctrl-C stops all of '
                     'them; the catenary node closes its bag. With --relay the pantograph nodes relay to '
                     'controllers; with --emulate-rig as well, an emulated rig per pantograph is started.')
     parser.add_argument('config', nargs='?', default=DEFAULT_SCENARIO, help='scenario file or shipped name')
@@ -207,6 +224,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument('--domain', type=domain_id, default=int(os.environ.get('ROS_DOMAIN_ID', '0')),
                         help='DDS domain id, 0-232; one run per domain')
     parser.add_argument('--dds-config', type=Path, metavar='XML', help='Cyclone DDS configuration file')
+    add_transport_option(parser)
     parser.add_argument('--timeout', type=float, default=DEFAULT_TIMEOUT, metavar='S')
     parser.add_argument('--out', type=Path, metavar='DIR')
     add_relay_and_rig_options(parser, 'with --relay: start an emulated rig (catenary-sim rig-emulator) per '
@@ -227,7 +245,7 @@ def node_arguments(args: argparse.Namespace) -> list[str]:
     flags += ['--no-safety-limits'] if args.no_safety_limits else []
     flags += ['--scenario', args.config, '--stepper', args.stepper,
              '--exchange-step', repr(args.exchange_step), '--modal-fmax', repr(args.modal_fmax),
-             '--domain', str(args.domain), '--timeout', repr(args.timeout)]
+             '--domain', str(args.domain), '--timeout', repr(args.timeout), '--transport', args.transport]
     for name in ('speed', 'pantographs', 'spacing', 'start', 'time_step', 'window_spans', 'spans', 'duration',
                  'max_misses', 'dds_config'):
         value = getattr(args, name)

@@ -30,15 +30,13 @@ from cyclonedds.util import duration
 from rosbags.typesys.store import Nodetype
 
 from catenary_sim import messages as m
-from catenary_sim.transport import Callback, Publish, wait_until
+from catenary_sim.transport import DEPTH, Callback, Publish, wait_until
 
 _DOMAINS: dict[int, Domain] = {}
 """The configured domains of this process (Cyclone allows one configuration per domain id and process)."""
 
 DISCOVERY = 'rmw_dds_common/msg/ParticipantEntitiesInfo'
 """The type of ROS 2's ``ros_discovery_info`` topic."""
-DEPTH = 10
-"""Keep-last depth of every endpoint (rclpy's default; the lock-step needs ≥ 2)."""
 
 _BASE = {'bool': bool, 'int8': idl.int8, 'uint8': idl.uint8, 'int16': idl.int16, 'uint16': idl.uint16,
          'int32': idl.int32, 'uint32': idl.uint32, 'int64': idl.int64, 'uint64': idl.uint64,
@@ -219,10 +217,12 @@ class DdsTransport:
         self._discovery.write(self.types.to_dds(info, DISCOVERY))
 
     def flush(self, timeout: float = 1.0) -> None:
-        """Wait until what was published has been acknowledged (reliable QoS), before exiting."""
+        """Wait until what was published has been acknowledged (reliable QoS), before exiting; at most
+        ``timeout`` s in all (a dead reader never acknowledges)."""
+        deadline = time.monotonic() + timeout
         for writer in self._writers.values():
             try:
-                writer.wait_for_acks(duration(seconds=timeout))
+                writer.wait_for_acks(duration(seconds=max(0.0, deadline - time.monotonic())))
             except AttributeError as error:   # cyclonedds 11.0.1 fails so where it means "timed out": a
                 if 'DDS_RETCODE_TIMEOUT' not in str(error):   # reader went away; anything else is a bug
                     raise

@@ -8,11 +8,11 @@ Tested where rclpy imports; elsewhere those tests are skipped.
 from __future__ import annotations
 
 import importlib
+import time
 from typing import Any
 
 from catenary_sim import messages as m
-from catenary_sim.transport import Callback, Publish, wait_until
-from catenary_sim.transport.dds import DEPTH
+from catenary_sim.transport import DEPTH, Callback, Publish, wait_until
 
 
 ROS_BUILTIN_PARAMETERS = {'use_sim_time', 'start_type_description_service'}
@@ -26,15 +26,23 @@ def ros_class(msgtype: str) -> type:
 
 
 class RclpyTransport:
-    """One rclpy node; the same calls as the DDS transport."""
+    """One rclpy node; the same calls as the DDS transport. rclpy is initialised with the first of them in
+    a process and shut down when the last is closed."""
+
+    _open = 0
 
     def __init__(self, node_name: str, namespace: str = '/', args: list[str] | None = None):
         import rclpy
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from rclpy.signals import SignalHandlerOptions
 
         if not rclpy.ok():
-            rclpy.init(args=args)
+            # Our own signal handling (Ctrl-C is a KeyboardInterrupt, SIGTERM likewise): rclpy's would
+            # invalidate the context at once, and the safe hold, the last answers and the flush before
+            # exiting could no longer be published.
+            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         self._rclpy = rclpy
+        RclpyTransport._open += 1
         self.node = rclpy.create_node(node_name, namespace=namespace,
                                       automatically_declare_parameters_from_overrides=True)
         self._qos = QoSProfile(depth=DEPTH, reliability=ReliabilityPolicy.RELIABLE,
@@ -90,9 +98,14 @@ class RclpyTransport:
         """Nothing to do: rclpy announces its nodes to the graph itself."""
 
     def flush(self, timeout: float = 1.0) -> None:
-        """Wait until what was published has been acknowledged (reliable QoS), before exiting."""
+        """Wait until what was published has been acknowledged (reliable QoS), before exiting; at most
+        ``timeout`` s in all (a dead reader never acknowledges)."""
+        deadline = time.monotonic() + timeout
         for publisher in self._publishers.values():
-            publisher.wait_for_all_acked(self._rclpy.duration.Duration(seconds=timeout))
+            publisher.wait_for_all_acked(self._rclpy.duration.Duration(seconds=max(0.0, deadline - time.monotonic())))
 
     def close(self) -> None:
         self.node.destroy_node()
+        RclpyTransport._open -= 1
+        if RclpyTransport._open == 0:
+            self._rclpy.try_shutdown()
