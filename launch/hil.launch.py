@@ -1,4 +1,4 @@
-"""ros2 launch catenary_sim hil.launch.py [scenario:=pantocat] [speed:=320] [pantographs:=1] [spacing:=0.0]
+"""ros2 launch catenary_sim hil.launch.py [scenario:=pantocat] [speed:=KMH] [pantographs:=N] [spacing:=M]
                                         [relay:=topics] [rig:=127.0.0.1:47300] [emulate_rig:=true]
                                         [compensate_delay:=0.0] [controller_timeout:=1.0] [real_time:=false]
                                         [out:=out/hil-run]
@@ -9,40 +9,47 @@ controller stack's topics (relay:=topics; std_msgs/Float64MultiArray commands on
 /pantograph_<i>/rig/command, geometry_msgs/WrenchStamped answers on /pantograph_<i>/rig/wrench; remap
 them to your controller's) or the rig UDP protocol (relay:=udp; pantograph i's rig at rig's port + i).
 With emulate_rig:=true an emulated rig (rig_emulator_node) stands in for each controller; set it false to
-relay to real ones. compensate_delay:=S (> 0) compensates an actuator delay of S seconds.
+relay to real ones. compensate_delay:=S (> 0) compensates an actuator delay of S seconds. Arguments left
+out take the scenario's values; the launch exits 1 if any node exits non-zero.
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-ARGUMENTS = {'scenario': 'pantocat', 'speed': '320', 'pantographs': '1', 'spacing': '0.0', 'relay': 'topics',
-             'rig': '127.0.0.1:47300', 'emulate_rig': 'true', 'compensate_delay': '0.0',
-             'controller_timeout': '1.0', 'real_time': 'false', 'out': 'out/hil-run'}
+from catenary_sim.config import load_scenario
+from catenary_sim.ros_launch import RUN_ARGUMENTS, failures_fail_the_launch, run_parameters
+
+HIL_ARGUMENTS = {'relay': ('topics', 'topics (ROS topics) or udp (the rig UDP protocol)'),
+                 'rig': ('127.0.0.1:47300', "the first rig's UDP address (relay:=udp)"),
+                 'emulate_rig': ('true', 'start an emulated rig per pantograph'),
+                 'compensate_delay': ('0.0', 'actuator delay to compensate, s (0: none)'),
+                 'controller_timeout': ('1.0', 'a controller silent this long is a fault, s'),
+                 'out': ('out/hil-run', 'bag directory to create')}
 
 
 def _nodes(context):
-    value = {name: LaunchConfiguration(name).perform(context) for name in ARGUMENTS}
-    count = int(value['pantographs'])
-    shared = {'scenario': value['scenario'], 'pantographs': count, 'spacing': float(value['spacing']),
-              'speed': float(value['speed']), 'real_time': value['real_time'].lower() == 'true'}
-    relay = {'relay': value['relay'], 'rig': value['rig'], 'controller_timeout': float(value['controller_timeout'])}
-    if float(value['compensate_delay']) > 0:
-        relay['compensate_delay'] = float(value['compensate_delay'])
+    values = {name: LaunchConfiguration(name).perform(context) for name in (*RUN_ARGUMENTS, *HIL_ARGUMENTS)}
+    shared = run_parameters(values)
+    count = shared.get('pantographs', load_scenario(shared['scenario']).train.pantographs)
+    relay = {'relay': values['relay'], 'rig': values['rig'], 'controller_timeout': float(values['controller_timeout'])}
+    if float(values['compensate_delay']) > 0:
+        relay['compensate_delay'] = float(values['compensate_delay'])
     nodes = [Node(package='catenary_sim', executable='catenary_node', name='catenary_node', output='screen',
-                  parameters=[{**shared, 'out': value['out']}], sigterm_timeout='30')]
+                  parameters=[{**shared, 'out': values['out']}], sigterm_timeout='30')]
     for i in range(count):
         nodes.append(Node(package='catenary_sim', executable='pantograph_node', name='pantograph_node',
                           namespace=f'pantograph_{i}', output='screen', parameters=[{**shared, **relay, 'index': i}]))
-        if value['emulate_rig'].lower() == 'true':
+        if values['emulate_rig'].lower() == 'true':
             nodes.append(Node(package='catenary_sim', executable='rig_emulator_node', name='rig_emulator',
                               namespace=f'pantograph_{i}', output='screen',
-                              parameters=[{**shared, 'interface': value['relay'], 'listen': value['rig'],
+                              parameters=[{**shared, 'interface': values['relay'], 'listen': values['rig'],
                                            'index': i}]))
     return nodes
 
 
 def generate_launch_description() -> LaunchDescription:
-    return LaunchDescription([*(DeclareLaunchArgument(name, default_value=default)
-                                for name, default in ARGUMENTS.items()),
+    return LaunchDescription([*(DeclareLaunchArgument(name, default_value=default, description=description)
+                                for name, (default, description) in {**RUN_ARGUMENTS, **HIL_ARGUMENTS}.items()),
+                              failures_fail_the_launch(),
                               OpaqueFunction(function=_nodes)])

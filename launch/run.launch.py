@@ -1,21 +1,35 @@
-"""ros2 launch catenary_sim run.launch.py [scenario:=pantocat] [speed:=320] [stepper:=central-difference] [out:=DIR]
+"""ros2 launch catenary_sim run.launch.py [scenario:=pantocat] [speed:=KMH] [pantographs:=N] [spacing:=M]
+                                        [stepper:=central-difference] [out:=DIR]
 
 A whole lock-stepped run in one process (the batch job of `catenary-sim run`), started from a ROS 2 launch
-description; its recording is a rosbag2 directory that `ros2 bag info/play` reads. The node suite's launch
-files (catenary_node with N pantograph_node processes) come with it.
+description; its recording is a rosbag2 directory that `ros2 bag info/play` reads. Arguments left out take
+the scenario's values; the launch exits 1 if the run does not complete.
 """
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, ExecuteProcess
+from launch.actions import DeclareLaunchArgument, ExecuteProcess, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
+from launch_ros.substitutions import ExecutableInPackage
+
+from catenary_sim.ros_launch import RUN_ARGUMENTS, failures_fail_the_launch
+
+ARGUMENTS = {**RUN_ARGUMENTS, 'stepper': ('central-difference', 'the catenary integrator'),
+             'out': ('out/launch-run', 'bag directory to create')}
+
+
+def _run(context):
+    values = {name: LaunchConfiguration(name).perform(context) for name in ARGUMENTS}
+    command = [ExecutableInPackage('catenary-sim', 'catenary_sim'), 'run', values['scenario'],
+               '--stepper', values['stepper'], '--out', values['out']]
+    for name in ('speed', 'pantographs', 'spacing'):
+        if values[name].strip():
+            command += [f'--{name}', values[name]]
+    if values['real_time'].lower() == 'true':
+        command.append('--real-time')
+    return [ExecuteProcess(cmd=command, name='catenary_sim_run', output='screen', sigterm_timeout='30')]
 
 
 def generate_launch_description() -> LaunchDescription:
-    arguments = [DeclareLaunchArgument('scenario', default_value='pantocat'),
-                 DeclareLaunchArgument('speed', default_value='320', description='train speed, km/h'),
-                 DeclareLaunchArgument('stepper', default_value='central-difference'),
-                 DeclareLaunchArgument('out', default_value='out/launch-run')]
-    run = ExecuteProcess(
-        cmd=['catenary-sim', 'run', LaunchConfiguration('scenario'), '--speed', LaunchConfiguration('speed'),
-             '--stepper', LaunchConfiguration('stepper'), '--out', LaunchConfiguration('out')],
-        output='screen', sigterm_timeout='30')
-    return LaunchDescription(arguments + [run])
+    return LaunchDescription([*(DeclareLaunchArgument(name, default_value=default, description=description)
+                                for name, (default, description) in ARGUMENTS.items()),
+                              failures_fail_the_launch(),
+                              OpaqueFunction(function=_run)])

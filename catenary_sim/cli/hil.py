@@ -182,14 +182,13 @@ def rig_emulator(args: argparse.Namespace, stop: threading.Event | None = None, 
 
 
 def _serve_rig(args: argparse.Namespace, stop: threading.Event | None, transport: Any) -> int:
-    from catenary_sim.cli.run import settings_from_args
-    from catenary_sim.config import load_scenario
+    from catenary_sim.cli.run import scenario_from_args, settings_from_args
     from catenary_sim.dynamics import exchange_step_ns
     from catenary_sim.nodes.rig import RigResponder, TopicRigServer, UdpRigServer
     from catenary_sim.rig import EmulatedRig
     from catenary_sim.simulation import make_pantographs
 
-    scenario = load_scenario(args.scenario)
+    scenario = scenario_from_args(args.scenario, args)
     settings = settings_from_args(scenario, args)
     rig_settings = rig_from_args(args, settings.exchange_step)
     pantograph = make_pantographs(scenario, settings)[0]

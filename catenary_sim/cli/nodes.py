@@ -21,7 +21,7 @@ from typing import Any
 from catenary_sim.cli.errors import USER_ERRORS
 from catenary_sim.cli.run import ProgressLine, add_run_options, default_directory, format_summary, \
     interrupt_on_sigterm, scenario_from_args, settings_from_args
-from catenary_sim.config import DEFAULT_SCENARIO, load_scenario
+from catenary_sim.config import DEFAULT_SCENARIO
 from catenary_sim.cli.hil import add_relay_and_rig_options, add_relay_options, relay_arguments, \
     relay_from_args, rig_arguments
 from catenary_sim.nodes.catenary import SafeHoldError
@@ -139,6 +139,8 @@ def node_transport(args: argparse.Namespace, argv: list[str], node_name: str,
             setattr(args, name, Path(value) if name == 'out' else value)
         # a parameter (index) may move the node: made again where it belongs, if no remapping placed it
         if transport.node.get_namespace() != requested or namespace(args) == requested:
+            transport.declare({name: str(value) if isinstance(value, Path) else value
+                               for name, value in vars(args).items()})
             return transport
         transport.close()
 
@@ -190,7 +192,7 @@ def pantograph_node_main(argv: Sequence[str] | None = None) -> int:
 
     def run() -> int:
         transport = node_transport(args, argv, 'pantograph_node', pantograph_namespace)
-        scenario = load_scenario(args.scenario)
+        scenario = scenario_from_args(args.scenario, args)
         relay = relay_from_args(args)
         try:
             node = serve_pantograph(scenario, settings_from_args(scenario, args), args.index, transport,

@@ -60,13 +60,16 @@ class RelayNode(PantographEndpoint):
     """Pantograph ``index`` answered by the controller behind ``link``."""
 
     def __init__(self, index: int, link: ControllerLink, transport: Transport, timeout: float,
-                 compensator: DelayCompensator | None = None, limits: SafetyLimits | None = None):
+                 compensator: DelayCompensator | None = None, limits: SafetyLimits | None = None,
+                 first_answer_timeout: float | None = None):
         """``timeout``: s a command may stay unanswered; ``compensator``: delay compensation, or None;
         ``limits``: the scenario's, checked on every command (the compensated one is not the wire the
-        catenary checks)."""
+        catenary checks); ``first_answer_timeout``: s the controller may take for its first answer, while it
+        is still starting or being discovered (a node's start-up timeout; at least ``timeout``)."""
         super().__init__(index, transport)
         self.link = link
         self.timeout = timeout
+        self.first_answer_timeout = timeout if first_answer_timeout is None else max(timeout, first_answer_timeout)
         self.compensator = compensator
         self.limits = limits
         self.counts.update({'awaiting_controller': 0, 'stale_measurement': 0, 'early_measurement': 0,
@@ -135,8 +138,9 @@ class RelayNode(PantographEndpoint):
             self._resent = now
             self.counts['commands_resent'] += 1
             self.link.send_command(*self._command)
-        if now - self._sent > self.timeout:
-            reason = (f'controller silent for {self.timeout:g} s at step {self._pending.step} '
+        allowed = self.timeout if self.latencies else self.first_answer_timeout
+        if now - self._sent > allowed:
+            reason = (f'controller silent for {allowed:g} s at step {self._pending.step} '
                       f'(t = {m.time_ns(self._pending.header.stamp) * 1e-9:.3f} s)')
             self.request_hold('controller silent', reason)
             self.hold_controller('controller silent', reason)
@@ -223,10 +227,11 @@ def relay_problems(settings: RelaySettings, pantographs: int = 1) -> list[str]:
 
 
 def make_relay(index: int, settings: RelaySettings, transport: Transport, exchange_step: float,
-               scenario: Scenario, safety_limits: bool = True) -> RelayNode:
+               scenario: Scenario, safety_limits: bool = True, first_answer_timeout: float | None = None
+               ) -> RelayNode:
     """The relay node of pantograph ``index``, its link open; the scenario's contact stiffness serves the
     compensation unless the settings give the rig's own, its safety limits (unless ``safety_limits`` is
-    False) are checked on the commands."""
+    False) are checked on the commands; ``first_answer_timeout``: see RelayNode."""
     problems = relay_problems(settings, index + 1)
     if problems:
         raise RunError('; '.join(problems))
@@ -244,7 +249,7 @@ def make_relay(index: int, settings: RelaySettings, transport: Transport, exchan
     compensator = None if settings.compensation is None else DelayCompensator(
         settings.compensation, exchange_step, stiffness if settings.force_correction else None)
     return RelayNode(index, link, transport, settings.timeout, compensator,
-                     scenario.safety if safety_limits else None)
+                     scenario.safety if safety_limits else None, first_answer_timeout)
 
 
 class RelayedPantograph:

@@ -77,7 +77,7 @@ def serve_pantograph(scenario: Scenario, settings: RunSettings, index: int, tran
         node = PantographNode(index, make_pantographs(scenario, settings)[index], transport)
     else:
         node = make_relay(index, relay, transport, settings.exchange_step, scenario,
-                          settings.safety_limits)
+                          settings.safety_limits, first_answer_timeout=startup_timeout)
     steps = exchange_steps(*run_span(scenario, settings), settings)
     transport.announce('pantograph_node', f'/pantograph_{index}')
     try:

@@ -58,6 +58,15 @@ class RclpyTransport:
         return {name: parameter.value for name, parameter in self.node.get_parameters_by_prefix('').items()
                 if name not in ROS_BUILTIN_PARAMETERS and not name.startswith('qos_overrides.')}
 
+    def declare(self, values: dict[str, Any]) -> None:
+        """Declare the node's other parameters with their values (None: not set), so that ``ros2 param
+        list/get`` shows every one the node takes, not only those given."""
+        from rcl_interfaces.msg import ParameterDescriptor
+
+        for name, value in values.items():
+            if not self.node.has_parameter(name):
+                self.node.declare_parameter(name, value, ParameterDescriptor(dynamic_typing=True))
+
     def publisher(self, topic: str, msgtype: str, lossless: bool = False) -> Publish:
         publisher = self.node.create_publisher(ros_class(msgtype), topic,
                                                self._lossless_qos if lossless else self._qos)

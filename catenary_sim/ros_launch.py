@@ -1,0 +1,43 @@
+"""What the ROS 2 launch files (``launch/*.launch.py``) share: their arguments and exit status. Imports
+``launch``, so it is used only under ROS 2.
+
+The arguments left empty take the scenario's own values (its speed, its number of pantographs), as the
+command line does; ``speed`` is in km/h, converted to m/s by the nodes like their ``--speed`` flag.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+from launch.actions import RegisterEventHandler
+from launch.event_handlers import OnProcessExit
+from launch.events.process import ProcessExited
+from launch.launch_context import LaunchContext
+
+RUN_ARGUMENTS = {'scenario': ('pantocat', 'scenario file or shipped name'),
+                 'speed': ('', "train speed, km/h (empty: the scenario's)"),
+                 'pantographs': ('', "number of pantographs (empty: the scenario's)"),
+                 'spacing': ('', "m between pantographs (empty: the scenario's)"),
+                 'real_time': ('false', 'pace the exchanges to the wall clock')}
+"""Launch arguments of a run, each (default, description)."""
+
+_TYPES = {'speed': float, 'pantographs': int, 'spacing': float}
+
+
+def run_parameters(values: dict[str, str]) -> dict[str, Any]:
+    """The nodes' ROS parameters from the launch arguments' texts; the empty ones are left out."""
+    parameters: dict[str, Any] = {'scenario': values['scenario'], 'real_time': values['real_time'].lower() == 'true'}
+    for name, kind in _TYPES.items():
+        if values[name].strip():
+            parameters[name] = kind(values[name])
+    return parameters
+
+
+def failures_fail_the_launch() -> RegisterEventHandler:
+    """``ros2 launch`` exits 0 whatever its processes did: with this handler a process that exits non-zero
+    (a fault, a safe hold, an interrupted run) fails the launch (exit 1, the process and its status named),
+    which also stops the other processes."""
+    def on_exit(event: ProcessExited, context: LaunchContext) -> None:
+        if event.returncode != 0:
+            raise RuntimeError(f'{event.action.name} exited with status {event.returncode}')
+
+    return RegisterEventHandler(OnProcessExit(on_exit=on_exit))
