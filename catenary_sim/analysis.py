@@ -91,12 +91,20 @@ def _load_truncated(path: Path) -> Recording:
     return Recording(path, collector, None, collector.exchange_step, note)
 
 
+def with_run(recording: Recording, scenario: Scenario | None, settings: RunSettings | None = None) -> Recording:
+    """The recording with the scenario and settings it was run with, for a bag that does not carry them
+    (``ros2 bag record`` of a live run, a bag cut short); what the bag carries is kept."""
+    return dataclasses.replace(recording, scenario=recording.scenario or scenario,
+                               settings=recording.settings or settings)
+
+
 def window_of(recording: Recording, window: tuple[float, float] | None) -> tuple[float, float]:
     """The analysis window (m): the one given, else the recorded scenario's."""
     if window is not None:
         return window
     if recording.scenario is None:
-        raise AnalysisError(f'{recording.path}: the bag carries no scenario; give --window START END (m)')
+        raise AnalysisError(f'{recording.path}: the bag carries no scenario; give the one it was run with '
+                            '(--config CONFIG) or --window START END (m)')
     return recording.scenario.line.analysis_window
 
 
@@ -136,7 +144,8 @@ def replay(recording: Recording, index: int, scenario: Scenario | None = None, s
     """
     if pantograph is None:
         if recording.settings is None or (recording.scenario is None and scenario is None):
-            raise AnalysisError(f'{recording.path}: the bag carries no run settings to replay with')
+            raise AnalysisError(f'{recording.path}: the bag carries no run settings to replay with; give the '
+                                'scenario it was run with (--config CONFIG, and --speed KMH if not its own)')
         settings = recording.settings if stepper is None else \
             dataclasses.replace(recording.settings, stepper=stepper)
         pantograph = make_pantographs(scenario or recording.scenario,

@@ -69,9 +69,11 @@ class SeriesCollector:
         return self.last_stamp * 1e-9 / self.last_step if self.last_step else None
 
     def series(self, index: int, exchange_step: float) -> ForceSeries:
-        """Pantograph ``index``'s series over the steps it answered (time in s from the step index)."""
+        """Pantograph ``index``'s series over the steps it answered whose wire state is recorded too (time
+        in s from the step index); a recorder that joined a live run late (``ros2 bag record``) may hold one
+        without the other at the start."""
         forces = self.forces[index]
-        steps = np.array(sorted(forces))
+        steps = np.array(sorted(forces.keys() & self.wire[index].keys()), dtype=np.int64)
         wire = np.array([self.wire[index][k] for k in steps]).reshape(len(steps), 3)
         answers = np.array([forces[k] for k in steps]).reshape(len(steps), 2)
         positions, uplift = self.support_uplift(steps)

@@ -118,7 +118,7 @@ def test_parquet_export_holds_the_series(recorded, tmp_path):
     assert (table.column('contact_force_N').to_numpy() == series.force).all()
 
 
-def test_a_bag_recorded_by_another_tool_is_analysed_with_a_window(recorded, tmp_path):
+def test_a_bag_recorded_by_another_tool_is_analysed_with_a_window_or_its_scenario(recorded, tmp_path, capsys):
     # As `ros2 bag record` would leave it: the topics, none of catenary_sim's custom data (no scenario, no
     # settings). With the window given, and Δtₓ taken from the stamps, the statistics are the run's.
     from rosbags.highlevel import AnyReader
@@ -131,12 +131,24 @@ def test_a_bag_recorded_by_another_tool_is_analysed_with_a_window(recorded, tmp_
             writer.write(connections[connection.id], stamp, raw)
     recording = load_recording(copy)
     assert recording.scenario is None and recording.exchange_step == pytest.approx(1e-3, rel=1e-12)
-    with pytest.raises(AnalysisError, match='give --window'):
+    with pytest.raises(AnalysisError, match=r'give the one it was run with \(--config CONFIG\) or --window'):
         window_of(recording, None)
     window = recorded.summary['analysis_window_m']
     report = pantograph_report(recording, tuple(window))
     for analysed, summarised in zip(report, recorded.summary['pantographs']):
         assert analysed['std_N'] == summarised['std_N'] and analysed['max_N'] == summarised['max_N']
+    # told the scenario, analyze finds the window and spans, replay the pantograph and the run's speed
+    assert main(['analyze', str(copy), '--config', 'seed_tgv', '--json', str(tmp_path / 'stats.json')]) == 0
+    analysed = json.loads((tmp_path / 'stats.json').read_text())['pantographs']['recorded_elsewhere']
+    assert [a['mean_N'] for a in analysed] == [s['mean_N'] for s in recorded.summary['pantographs']]
+    assert analysed[0]['spans'][0]['span'] == 3
+    with pytest.raises(SystemExit, match=r'no run settings to replay with; give the scenario it was run with'):
+        main(['replay', str(copy)])
+    capsys.readouterr()
+    assert main(['replay', str(copy), '--config', 'seed_tgv', '--speed', '250']) == 0
+    assert '(identical)' in capsys.readouterr().out
+    with pytest.raises(SystemExit, match='--speed: only for a bag that carries no run settings'):
+        main(['replay', str(recorded.directory), '--speed', '250'])
 
 
 def test_replay_drives_any_pantograph(recorded):

@@ -258,3 +258,177 @@ def test_ros2_launch_fails_when_a_node_fails(ros_on, tmp_path):
                        name='launch')
     assert launch.wait(timeout=120) == 1
     assert 'catenary_node-1 exited with status 2' in ros.output('launch')
+
+
+# --- the HIL relay to a controller stack -------------------------------------------------------------------------
+
+SPRING_CONTROLLER = textwrap.dedent('''
+    # A controller stack's node, plain rclpy: a stiff spring on the wire. It answers each command
+    # [position, velocity, t_k] on rig/command with force.z = max(0, k (rest - position)) on rig/wrench, stamped
+    # t_k, and logs each answer; after `silent_after` answers it falls silent. It ends on a hold (rig/hold).
+    import sys
+    import rclpy
+    from geometry_msgs.msg import WrenchStamped
+    from std_msgs.msg import Float64MultiArray, String
+    stiffness, rest, silent_after = float(sys.argv[1]), float(sys.argv[2]), int(sys.argv[3])
+    rclpy.init()
+    node = rclpy.create_node('spring_controller', namespace='/pantograph_0')
+    answer = node.create_publisher(WrenchStamped, 'rig/wrench', 10)
+    answered, held = set(), []
+
+    def on_command(command):
+        position, velocity, time = command.data
+        stamp_ns = round(time * 1e9)
+        if len(answered) >= silent_after and stamp_ns not in answered:
+            return
+        wrench = WrenchStamped()
+        wrench.header.stamp.sec, wrench.header.stamp.nanosec = divmod(stamp_ns, 10**9)
+        wrench.wrench.force.z = max(0.0, stiffness * (rest - position))
+        answer.publish(wrench)
+        if stamp_ns not in answered:
+            answered.add(stamp_ns)
+            print('answer', stamp_ns, repr(position), repr(wrench.wrench.force.z), flush=True)
+
+    node.create_subscription(Float64MultiArray, 'rig/command', on_command, 10)
+    node.create_subscription(String, 'rig/hold', lambda hold: held.append(hold.data), 10)
+    while not held:
+        rclpy.spin_once(node, timeout_sec=0.1)
+    print('hold', held[0], flush=True)
+''')
+
+
+def test_the_relay_lock_steps_with_a_plain_rclpy_controller_and_holds_it(ros_on, tmp_path):
+    # 20 kN/m with its rest 20 mm above the wire's static height: a few hundred newtons on a soft wire
+    ros = ros_on(5)
+    script = tmp_path / 'spring_controller.py'
+    script.write_text(SPRING_CONTROLLER)
+    results = {}
+    for case, silent_after in (('to the end', 10**9), ('falls silent', 1000)):
+        out = tmp_path / case.replace(' ', '_')
+        name = f'controller {case}'
+        controller = ros.start(sys.executable, str(script), '20000', '0.02', str(silent_after), name=name)
+        pantograph = ros.start('ros2', 'run', 'catenary_sim', 'pantograph_node', '--ros-args', '-p', 'index:=0',
+                               '-p', 'scenario:=seed_tgv', '-p', 'relay:=topics', name=f'relay {case}')
+        catenary = ros.start('ros2', 'run', 'catenary_sim', 'catenary_node', '--ros-args', '-p', 'scenario:=seed_tgv',
+                             '-p', f'out:={out}', name=f'catenary {case}')
+        results[case] = (catenary.wait(timeout=180), pantograph.wait(timeout=60))
+        controller.wait(timeout=30)
+        answers = [line.split() for line in ros.output(name).splitlines() if line.startswith('answer')]
+        collector, _ = read_bag(out)
+        series = collector.series(0, 1e-3)
+        steps = len(series.force)
+        # every step's force is the controller's answer to that step's command, to the bit
+        logged = np.array([[float(a[2]), float(a[3])] for a in answers[:steps]])
+        assert np.array_equal(series.wire_height, logged[:, 0]) and np.array_equal(series.force, logged[:, 1])
+        hold = [line for line in ros.output(name).splitlines() if line.startswith('hold')]
+        if case == 'to the end':
+            assert results[case] == (0, 0), ros.output(f'catenary {case}') + ros.output(f'relay {case}')
+            assert steps == 2722 and max(series.force) > 100.0      # the spring pushed
+            assert hold and 'run complete' in hold[0], ros.output(name)   # and at the end a hold
+        else:
+            # silent after step 999: the relay's 1 s watchdog holds the run, and the hold reaches the controller
+            assert results[case] == (3, 3)
+            assert steps == 1000
+            assert hold and 'controller silent for 1 s at step 1000' in hold[0], ros.output(name)
+
+
+# --- ros2 bag ------------------------------------------------------------------------------------------------
+
+COUNTING_SUBSCRIBER = textwrap.dedent('''
+    # `ros2 topic echo` of every given topic at once, plain rclpy: counts the messages (raw, reliable, keep
+    # all), says "ready" once subscribed, and prints the counts as JSON after `quiet` s without a message.
+    import json, sys, time
+    import rclpy
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rosidl_runtime_py.utilities import get_message
+    quiet, topics = float(sys.argv[1]), dict(pair.split('=') for pair in sys.argv[2:])
+    rclpy.init()
+    node = rclpy.create_node('bag_listener')
+    counts, last = dict.fromkeys(topics, 0), [time.monotonic() + 60]
+    qos = QoSProfile(depth=10, history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+
+    def counter(topic):
+        def count(raw):
+            counts[topic] += 1
+            last[0] = time.monotonic()
+        return count
+
+    subscriptions = [node.create_subscription(get_message(kind), topic, counter(topic), qos, raw=True)
+                     for topic, kind in topics.items()]
+    print('ready', flush=True)
+    while time.monotonic() - last[0] < quiet or not any(counts.values()):
+        rclpy.spin_once(node, timeout_sec=0.05)
+        if time.monotonic() > last[0] + 120:
+            break
+    print(json.dumps(counts), flush=True)
+''')
+
+
+def _bag_counts(directory: Path) -> dict[str, tuple[str, int]]:
+    from rosbags.highlevel import AnyReader
+    with AnyReader([directory]) as reader:
+        return {c.topic: (c.msgtype, c.msgcount) for c in reader.connections}
+
+
+def test_ros2_bag_info_and_play_read_our_bags(ros_on, tmp_path):
+    ros = ros_on(6)
+    bag = _in_process('seed_tgv', tmp_path / 'bag')
+    recorded = _bag_counts(bag)
+    info = ros.ros2('bag', 'info', str(bag))
+    assert re.search(rf'Messages:\s+{sum(n for _, n in recorded.values())}\b', info)
+    for topic, (kind, count) in recorded.items():
+        assert f'Topic: {topic} | Type: {kind} | Count: {count} |' in info
+    # played back (keep all, reliable: a lossless playback), every message reaches a ROS 2 subscriber
+    overrides = tmp_path / 'qos.yaml'
+    overrides.write_text(''.join(f'{topic}:\n  history: keep_all\n  reliability: reliable\n  durability: volatile\n'
+                                 for topic in recorded))
+    script = tmp_path / 'listener.py'
+    script.write_text(COUNTING_SUBSCRIBER)
+    listener = ros.start(sys.executable, str(script), '3', *(f'{t}={k}' for t, (k, _) in recorded.items()),
+                         name='listener')
+    ros.wait_for_output('listener', 'ready', 60)
+    ros.ros2('bag', 'play', str(bag), '--delay', '2', '--qos-profile-overrides-path', str(overrides),
+             '--wait-for-all-acked', '10000', timeout=120)
+    assert listener.wait(timeout=60) == 0, ros.output('listener')
+    received = json.loads(ros.output('listener').splitlines()[-1])
+    assert received == {topic: count for topic, (_, count) in recorded.items()}
+
+
+def test_ros2_bag_record_of_a_live_run_is_analysed_and_replayed(ros_on, tmp_path):
+    # ros2 bag record (MCAP) of the nodes' topics while they run over rclpy; the recorded bag carries no run
+    # settings, so analyze and replay are told the scenario (--config)
+    ros = ros_on(7)
+    topics = ['/clock', '/pantograph_0/uplift', '/pantograph_0/contact_force', '/catenary/supports',
+              '/catenary/state', '/catenary/lockstep']
+    recorder = ros.start('ros2', 'bag', 'record', '-s', 'mcap', '--polling-interval', '10', '-o',
+                         str(tmp_path / 'recorded'), *topics, name='recorder')
+    # the pantograph first (it waits for the catenary), the recorder subscribed to its topic, then the catenary:
+    # it starts as soon as it is matched with its pantograph, and the recorder may take a few steps longer to
+    # find its topics (ros2 bag record has no way to hold a run until it is ready)
+    pantograph = ros.start('ros2', 'run', 'catenary_sim', 'pantograph_node', '--scenario', 'seed_tgv',
+                           name='pantograph')
+    ros.wait_for_output('recorder', "Subscribed to topic '/pantograph_0/contact_force'", 60)
+    catenary = ros.start('ros2', 'run', 'catenary_sim', 'catenary_node', '--ros-args', '-p', 'scenario:=seed_tgv',
+                         '-p', f'out:={tmp_path / "live"}', name='catenary')
+    assert catenary.wait(timeout=120) == 0 and pantograph.wait(timeout=30) == 0, ros.output('catenary')
+    time.sleep(1.0)
+    os.killpg(recorder.pid, signal.SIGINT)
+    assert recorder.wait(timeout=30) == 0, ros.output('recorder')
+    recorded, live = tmp_path / 'recorded', tmp_path / 'live'
+    on_record, _ = read_bag(recorded)
+    in_live, _ = read_bag(live)
+    steps = sorted(on_record.forces[0])
+    # every step from the recorder's first on (within the first 0.1 s of the run) with the same bytes
+    assert steps[0] < 100 and steps == list(range(steps[0], 2722))
+    assert all(on_record.forces[0][k] == in_live.forces[0][k] for k in steps)
+    cli = [sys.executable, '-m', 'catenary_sim']
+    refused = subprocess.run([*cli, 'replay', str(recorded)], capture_output=True, text=True)
+    assert refused.returncode != 0 and '--config CONFIG' in refused.stderr
+    analysed = subprocess.run([*cli, 'analyze', str(recorded), str(live), '--config', 'seed_tgv', '--json',
+                               str(tmp_path / 'stats.json')], capture_output=True, text=True)
+    assert analysed.returncode == 0, analysed.stderr
+    statistics = json.loads((tmp_path / 'stats.json').read_text())['pantographs']
+    assert statistics['recorded'] == statistics['live']           # the same statistics, spans included
+    replayed = subprocess.run([*cli, 'replay', str(recorded), '--config', 'seed_tgv'], capture_output=True,
+                              text=True)
+    assert replayed.returncode == 0 and '(identical)' in replayed.stdout, replayed.stdout + replayed.stderr

@@ -11,7 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from catenary_sim.analysis import AnalysisError, load_recording, pantograph_report, series_table, window_of
+from catenary_sim.analysis import AnalysisError, load_recording, pantograph_report, series_table, window_of, \
+    with_run
 from catenary_sim.cli.run import STATISTICS
 
 COLUMNS = STATISTICS
@@ -25,6 +26,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument('bags', nargs='+', type=Path, metavar='BAG')
     parser.add_argument('--window', nargs=2, type=float, metavar=('START', 'END'),
                         help="analysis window in m (default: each bag's scenario's)")
+    parser.add_argument('--config', metavar='CONFIG',
+                        help='the scenario of bags that carry none (ros2 bag record of a live run, a bag cut '
+                             'short): its analysis window and spans; a bag that carries its own keeps it')
     parser.add_argument('--json', type=Path, metavar='OUT', help='write every statistic as JSON')
     parser.add_argument('--plots', type=Path, metavar='DIR', help='write the figures as PNG there')
     parser.add_argument('--report', type=Path, metavar='HTML', help='write a self-contained HTML report')
@@ -44,8 +48,11 @@ def _table(results: dict[str, list[dict]]) -> list[list[str]]:
 
 
 def run(args: argparse.Namespace) -> int:
+    from catenary_sim.config import load_scenario
+
     try:
-        recordings = [load_recording(bag) for bag in args.bags]
+        scenario = load_scenario(args.config) if args.config else None
+        recordings = [with_run(load_recording(bag), scenario) for bag in args.bags]
         window = tuple(args.window) if args.window else None
         windows = {r.name: window_of(r, window) for r in recordings}
         results = {r.name: pantograph_report(r, windows[r.name]) for r in recordings}
@@ -124,7 +131,10 @@ def add_replay_parser(subparsers: argparse._SubParsersAction) -> None:
                     'through a controller (a rig over UDP, or an emulated rig over topics), step by step.')
     parser.add_argument('bag', type=Path, metavar='BAG')
     parser.add_argument('--pantograph', type=int, default=0, metavar='I', help='which pantograph (default 0)')
-    parser.add_argument('--config', metavar='CONFIG', help="scenario whose pantograph to replay (default: the bag's)")
+    parser.add_argument('--config', metavar='CONFIG', help="scenario whose pantograph to replay (default: the bag's; "
+                                                           'for a bag that carries none, the one it was run with)')
+    parser.add_argument('--speed', type=float, metavar='KMH',
+                        help="train speed in km/h of a bag that carries no run settings (default: the scenario's)")
     parser.add_argument('--stepper', help="the pantograph's time integration (default: the recording's)")
     parser.add_argument('--plot', type=Path, metavar='OUT.png', help='overlay of recorded and replayed forces')
     from catenary_sim.cli.hil import add_relay_and_rig_options
@@ -162,11 +172,19 @@ def _relayed_pantograph(args: argparse.Namespace, recording: Any, scenario: Any)
 def run_replay(args: argparse.Namespace) -> int:
     from catenary_sim.analysis import replay
     from catenary_sim.config import load_scenario
+    from catenary_sim.simulation import RunSettings
+    from catenary_sim.units import KMH
     from catenary_sim.statistics import low_pass
 
     try:
         recording = load_recording(args.bag)
         scenario = load_scenario(args.config) if args.config else None
+        if scenario is not None and recording.settings is None:     # a bag that ros2 bag record wrote
+            speed = None if args.speed is None else args.speed * KMH
+            recording = with_run(recording, scenario, RunSettings.from_scenario(
+                scenario, speed=speed, exchange_step=recording.exchange_step))
+        elif args.speed is not None:
+            raise AnalysisError('--speed: only for a bag that carries no run settings (this one runs at its own)')
         relayed = _relayed_pantograph(args, recording, scenario)
         complete = False
         try:
