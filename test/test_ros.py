@@ -214,7 +214,9 @@ def test_ros2_run_nodes_lockstep_and_show_in_the_graph(ros_on, tmp_path):
 @pytest.mark.parametrize('catenary_transport, pantograph_transport', [('ros', 'dds'), ('dds', 'ros')])
 def test_rclpy_and_plain_dds_nodes_lockstep_together(ros_on, tmp_path, catenary_transport, pantograph_transport):
     ros = ros_on(2)
-    # one node over rclpy, the other over the PyPI Cyclone DDS binding: the same wire conventions
+    # one node over rclpy, the other over the PyPI Cyclone DDS binding: the same wire conventions. Both are
+    # given the domain by --domain, ROS_DOMAIN_ID says another: rclpy's node must follow the flag too
+    ros.environment['ROS_DOMAIN_ID'] = str(ros.domain + 1)
     nodes = [sys.executable, '-m', 'catenary_sim.nodes']
     common = ['--scenario', 'seed_tgv', '--domain', str(ros.domain)]
     pantograph = ros.start(*nodes, 'pantograph', *common, '--transport', pantograph_transport, name='pantograph')

@@ -131,7 +131,7 @@ def node_transport(args: argparse.Namespace, argv: list[str], node_name: str,
     from catenary_sim.transport.ros import RclpyTransport
     while True:
         requested = namespace(args)
-        transport = RclpyTransport(node_name, requested, args=['program', *argv])
+        transport = RclpyTransport(node_name, requested, args=['program', *argv], domain=args.domain)
         for name, value in transport.parameters().items():
             if not hasattr(args, name):
                 transport.close()

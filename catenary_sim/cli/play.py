@@ -34,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
         raise SystemExit(f'catenary-sim play: --rate: got {args.rate}; expected 0 (as fast as possible) or more')
     if args.transport == 'ros':
         from catenary_sim.transport.ros import RclpyTransport
-        transport = RclpyTransport('catenary_sim_player')
+        transport = RclpyTransport('catenary_sim_player', domain=args.domain)
     else:
         from catenary_sim.transport.dds import DdsTransport
         transport = DdsTransport(args.domain)

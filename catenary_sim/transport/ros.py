@@ -31,7 +31,10 @@ class RclpyTransport:
 
     _open = 0
 
-    def __init__(self, node_name: str, namespace: str = '/', args: list[str] | None = None):
+    def __init__(self, node_name: str, namespace: str = '/', args: list[str] | None = None,
+                 domain: int | None = None):
+        """``args``: the command line's ROS arguments; ``domain``: the ROS domain id (None: ROS_DOMAIN_ID, else
+        0) of the process's rclpy context, set by the first transport made."""
         import rclpy
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
         from rclpy.signals import SignalHandlerOptions
@@ -40,7 +43,7 @@ class RclpyTransport:
             # Our own signal handling (Ctrl-C is a KeyboardInterrupt, SIGTERM likewise): rclpy's would
             # invalidate the context at once, and the safe hold, the last answers and the flush before
             # exiting could no longer be published.
-            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+            rclpy.init(args=args, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
         self._rclpy = rclpy
         RclpyTransport._open += 1
         self.node = rclpy.create_node(node_name, namespace=namespace,
