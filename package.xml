@@ -22,9 +22,10 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
-  <!-- rosbags (message types, MCAP recording) comes from PyPI: pip install 'rosbags>=0.11,<0.12';
-       we found no rosdep key for it to declare here. cyclonedds (PyPI) is only for running the nodes
-       without ROS; under ROS they use rclpy. -->
+  <!-- From PyPI, into a venv of ROS's Python made with system site packages (README, "Inside a ROS 2 Jazzy
+       workspace": pip install -e src/catenary_sim): rosbags (message types, MCAP recording) and mcap (reading
+       a bag cut short), which the nodes need under ROS too; numba >= 0.58 (Debian 12 has 0.56); cyclonedds
+       only for the nodes' plain-DDS transport (not imported under rclpy). No rosdep keys for them. -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-pytest-xdist</test_depend>
