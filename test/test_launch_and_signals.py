@@ -1,38 +1,14 @@
-"""The launch file (where ROS 2's launch package imports) and a real SIGTERM to a running `catenary-sim run`."""
+"""A real SIGTERM to a running `catenary-sim run` (the ROS 2 launch files are run in test_ros)."""
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
-
-import pytest
 
 from catenary_sim.recording import read_bag
-
-LAUNCH = Path(__file__).parents[1] / 'launch'
-
-
-def _ros_launch_available() -> bool:
-    try:
-        from launch import LaunchDescription  # noqa: F401  (ROS 2's package, not this repository's folder)
-    except ImportError:
-        return False
-    return True
-
-
-@pytest.mark.skipif(not _ros_launch_available(),
-                    reason='ROS 2 launch is not installed here (it comes with a sourced ROS 2 Jazzy)')
-@pytest.mark.parametrize('name, entities', [('run.launch.py', 5), ('nodes.launch.py', 7), ('hil.launch.py', 12)])
-def test_launch_files_describe_their_runs(name, entities):
-    spec = importlib.util.spec_from_file_location(name.replace('.', '_'), LAUNCH / name)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    assert len(module.generate_launch_description().entities) == entities
 
 
 def test_sigterm_leaves_a_closed_bag_and_an_incomplete_summary(tmp_path):

@@ -62,12 +62,13 @@ class RclpyTransport:
                 if name not in ROS_BUILTIN_PARAMETERS and not name.startswith('qos_overrides.')}
 
     def declare(self, values: dict[str, Any]) -> None:
-        """Declare the node's other parameters with their values (None: not set), so that ``ros2 param
-        list/get`` shows every one the node takes, not only those given."""
+        """Declare the node's other parameters with their values (None: not set; values that are not ROS
+        parameter types are left out), so that ``ros2 param list/get`` shows every one the node takes, not
+        only those given."""
         from rcl_interfaces.msg import ParameterDescriptor
 
         for name, value in values.items():
-            if not self.node.has_parameter(name):
+            if not self.node.has_parameter(name) and (value is None or isinstance(value, (bool, int, float, str))):
                 self.node.declare_parameter(name, value, ParameterDescriptor(dynamic_typing=True))
 
     def publisher(self, topic: str, msgtype: str, lossless: bool = False) -> Publish:
