@@ -6,6 +6,7 @@ import json
 import pytest
 
 from catenary_sim.cli import main
+from catenary_sim.cli.nodes import _rclpy_available, catenary_node_main, pantograph_node_main
 
 
 def test_statics_writes_table_json_and_png(tmp_path, capsys):
@@ -43,3 +44,15 @@ def test_mathieu_from_a_scenario(capsys):
     printed = capsys.readouterr().out
     # K and eps are taken from the statics: seed_tgv's u = 0.516 (see test_statics); printed to 3 digits.
     assert 'eps = 0.516' in printed and 'resonant V0 (Eq. 7)' in printed
+
+
+@pytest.mark.skipif(_rclpy_available(), reason='rclpy imports here: --transport ros is accepted')
+@pytest.mark.parametrize('command', [
+    ['catenary_node', '--transport', 'ros'], ['pantograph_node', '--transport', 'ros'],
+    ['rig-emulator', '--interface', 'topics', '--transport', 'ros'], ['launch', 'seed_tgv', '--transport', 'ros'],
+    ['play', 'no-bag', '--transport', 'ros']])
+def test_transport_ros_without_ros_is_refused_in_a_line(command, capsys):
+    entry = {'catenary_node': catenary_node_main, 'pantograph_node': pantograph_node_main}.get(command[0])
+    code = entry(command[1:]) if entry else main(command)
+    error = capsys.readouterr().err
+    assert code == 2 and '--transport ros: needs a sourced ROS 2 Jazzy' in error and 'Traceback' not in error

@@ -27,6 +27,7 @@ from catenary_sim.cli.hil import add_relay_and_rig_options, add_relay_options, r
 from catenary_sim.nodes.catenary import SafeHoldError
 from catenary_sim.nodes.relay import RelayNode
 from catenary_sim.nodes.remote import serve_catenary, serve_pantograph
+from catenary_sim.simulation import RunError
 
 DEFAULT_TIMEOUT = 5.0
 """s a peer may stay silent during a run."""
@@ -110,8 +111,18 @@ def parse_node_args(parser: argparse.ArgumentParser, argv: Sequence[str] | None)
 
 
 def uses_ros(args: argparse.Namespace) -> bool:
-    """Whether the node runs on rclpy (and takes ROS parameters) rather than on Cyclone DDS."""
+    """Whether the node runs on rclpy (and takes ROS parameters) rather than on Cyclone DDS; RunError for
+    ``--transport ros`` where rclpy or catenary_msgs does not import."""
+    if args.transport == 'ros':
+        require_rclpy()
     return args.transport == 'ros' or (args.transport == 'auto' and _rclpy_available())
+
+
+def require_rclpy() -> None:
+    """RunError, in a line, where the rclpy transport cannot work."""
+    if not _rclpy_available():
+        raise RunError('--transport ros: needs a sourced ROS 2 Jazzy with catenary_msgs built (rclpy or '
+                       'catenary_msgs does not import here); without ROS use --transport dds')
 
 
 def pantograph_namespace(args: argparse.Namespace) -> str:
@@ -266,6 +277,8 @@ def _exit_status(code: int) -> int:
 
 
 def launch(args: argparse.Namespace) -> int:
+    if args.transport == 'ros':
+        require_rclpy()
     scenario = scenario_from_args(args.config, args)
     settings = settings_from_args(scenario, args)
     directory = args.out or default_directory(scenario.name, settings)

@@ -33,7 +33,10 @@ def run(args: argparse.Namespace) -> int:
     if args.rate < 0:
         raise SystemExit(f'catenary-sim play: --rate: got {args.rate}; expected 0 (as fast as possible) or more')
     if args.transport == 'ros':
+        from catenary_sim.cli.nodes import require_rclpy
         from catenary_sim.transport.ros import RclpyTransport
+
+        require_rclpy()
         transport = RclpyTransport('catenary_sim_player', domain=args.domain)
     else:
         from catenary_sim.transport.dds import DdsTransport
