@@ -108,6 +108,21 @@ def window_of(recording: Recording, window: tuple[float, float] | None) -> tuple
     return recording.scenario.line.analysis_window
 
 
+def covered_window(recording: Recording, window: tuple[float, float]) -> tuple[tuple[float, float], str | None]:
+    """The part of ``window`` (m) that every pantograph of the recording passed over, and a note saying what
+    was cut from it (None if nothing); AnalysisError if they passed over none of it."""
+    positions = [recording.series(i).position for i in recording.collector.pantographs]
+    low, high = max(p.min() for p in positions), min(p.max() for p in positions)
+    start, end = max(window[0], low), min(window[1], high)
+    if start >= end:
+        raise AnalysisError(f'{recording.path}: the window {window[0]:g}-{window[1]:g} m lies outside what the '
+                            f'recording covers ({low:g}-{high:g} m)')
+    if (start, end) == tuple(window):
+        return (start, end), None
+    return (start, end), (f'{recording.name}: window {window[0]:g}-{window[1]:g} m cut to {start:g}-{end:g} m, '
+                          'the part every pantograph passed over')
+
+
 def pantograph_report(recording: Recording, window: tuple[float, float]) -> list[dict[str, Any]]:
     """Per pantograph: the run summary's statistics (filtered, raw ones under 'raw'), and per span under
     'spans' when the bag carries its scenario."""

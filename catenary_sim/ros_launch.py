@@ -8,10 +8,11 @@ from __future__ import annotations
 
 from typing import Any
 
-from launch.actions import RegisterEventHandler
+from launch.actions import DeclareLaunchArgument, RegisterEventHandler
 from launch.event_handlers import OnProcessExit
 from launch.events.process import ProcessExited
 from launch.launch_context import LaunchContext
+from launch.substitutions import LaunchConfiguration
 
 RUN_ARGUMENTS = {'scenario': ('pantocat', 'scenario file or shipped name'),
                  'speed': ('', "train speed, km/h (empty: the scenario's)"),
@@ -21,6 +22,25 @@ RUN_ARGUMENTS = {'scenario': ('pantocat', 'scenario file or shipped name'),
 """Launch arguments of a run, each (default, description)."""
 
 _TYPES = {'speed': float, 'pantographs': int, 'spacing': float}
+
+
+def declared(arguments: dict[str, tuple[str, str]]) -> list[DeclareLaunchArgument]:
+    """The launch arguments, each (default, description) by name."""
+    return [DeclareLaunchArgument(name, default_value=default, description=description)
+            for name, (default, description) in arguments.items()]
+
+
+def argument_values(context: LaunchContext, arguments: dict[str, tuple[str, str]]) -> dict[str, str]:
+    """The texts the launch arguments have in this launch."""
+    return {name: LaunchConfiguration(name).perform(context) for name in arguments}
+
+
+def pantograph_count(parameters: dict[str, Any]) -> int:
+    """How many pantograph nodes the run has: the argument's, else the scenario's."""
+    if 'pantographs' in parameters:
+        return parameters['pantographs']
+    from catenary_sim.config import load_scenario
+    return load_scenario(parameters['scenario']).train.pantographs
 
 
 def run_parameters(values: dict[str, str]) -> dict[str, Any]:
@@ -33,11 +53,14 @@ def run_parameters(values: dict[str, str]) -> dict[str, Any]:
 
 
 def failures_fail_the_launch() -> RegisterEventHandler:
-    """``ros2 launch`` exits 0 whatever its processes did: with this handler a process that exits non-zero
-    (a fault, a safe hold, an interrupted run) fails the launch (exit 1, the process and its status named),
-    which also stops the other processes."""
+    """``ros2 launch`` exits 0 whatever its processes did: with this handler the first process that exits
+    non-zero (a fault, a safe hold, an interrupted run) fails the launch (exit 1, the process and its status
+    named), which also stops the other processes (their own exits are then only logged by launch)."""
+    failed: list[str] = []
+
     def on_exit(event: ProcessExited, context: LaunchContext) -> None:
-        if event.returncode != 0:
+        if event.returncode != 0 and not failed:
+            failed.append(event.action.name)
             raise RuntimeError(f'{event.action.name} exited with status {event.returncode}')
 
     return RegisterEventHandler(OnProcessExit(on_exit=on_exit))

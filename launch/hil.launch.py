@@ -13,12 +13,11 @@ relay to real ones. compensate_delay:=S (> 0) compensates an actuator delay of S
 out take the scenario's values; the launch exits 1 if any node exits non-zero.
 """
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
-from launch.substitutions import LaunchConfiguration
+from launch.actions import OpaqueFunction
 from launch_ros.actions import Node
 
-from catenary_sim.config import load_scenario
-from catenary_sim.ros_launch import RUN_ARGUMENTS, failures_fail_the_launch, run_parameters
+from catenary_sim.ros_launch import RUN_ARGUMENTS, argument_values, declared, failures_fail_the_launch, \
+    pantograph_count, run_parameters
 
 HIL_ARGUMENTS = {'relay': ('topics', 'topics (ROS topics) or udp (the rig UDP protocol)'),
                  'rig': ('127.0.0.1:47300', "the first rig's UDP address (relay:=udp)"),
@@ -26,12 +25,13 @@ HIL_ARGUMENTS = {'relay': ('topics', 'topics (ROS topics) or udp (the rig UDP pr
                  'compensate_delay': ('0.0', 'actuator delay to compensate, s (0: none)'),
                  'controller_timeout': ('1.0', 'a controller silent this long is a fault, s'),
                  'out': ('out/hil-run', 'bag directory to create')}
+ARGUMENTS = {**RUN_ARGUMENTS, **HIL_ARGUMENTS}
 
 
 def _nodes(context):
-    values = {name: LaunchConfiguration(name).perform(context) for name in (*RUN_ARGUMENTS, *HIL_ARGUMENTS)}
+    values = argument_values(context, ARGUMENTS)
     shared = run_parameters(values)
-    count = shared.get('pantographs', load_scenario(shared['scenario']).train.pantographs)
+    count = pantograph_count(shared)
     relay = {'relay': values['relay'], 'rig': values['rig'], 'controller_timeout': float(values['controller_timeout'])}
     if float(values['compensate_delay']) > 0:
         relay['compensate_delay'] = float(values['compensate_delay'])
@@ -49,7 +49,4 @@ def _nodes(context):
 
 
 def generate_launch_description() -> LaunchDescription:
-    return LaunchDescription([*(DeclareLaunchArgument(name, default_value=default, description=description)
-                                for name, (default, description) in {**RUN_ARGUMENTS, **HIL_ARGUMENTS}.items()),
-                              failures_fail_the_launch(),
-                              OpaqueFunction(function=_nodes)])
+    return LaunchDescription([*declared(ARGUMENTS), failures_fail_the_launch(), OpaqueFunction(function=_nodes)])

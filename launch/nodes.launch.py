@@ -6,18 +6,19 @@ The node suite in a ROS 2 graph: one catenary_node and N pantograph_node process
 Arguments left out take the scenario's values; the launch exits 1 if any node exits non-zero.
 """
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
-from launch.substitutions import LaunchConfiguration
+from launch.actions import OpaqueFunction
 from launch_ros.actions import Node
 
-from catenary_sim.config import load_scenario
-from catenary_sim.ros_launch import RUN_ARGUMENTS, failures_fail_the_launch, run_parameters
+from catenary_sim.ros_launch import RUN_ARGUMENTS, argument_values, declared, failures_fail_the_launch, \
+    pantograph_count, run_parameters
+
+ARGUMENTS = {**RUN_ARGUMENTS, 'out': ('out/ros-run', 'bag directory to create')}
 
 
 def _nodes(context):
-    values = {name: LaunchConfiguration(name).perform(context) for name in (*RUN_ARGUMENTS, 'out')}
+    values = argument_values(context, ARGUMENTS)
     shared = run_parameters(values)
-    count = shared.get('pantographs', load_scenario(shared['scenario']).train.pantographs)
+    count = pantograph_count(shared)
     catenary = Node(package='catenary_sim', executable='catenary_node', name='catenary_node', output='screen',
                     parameters=[{**shared, 'out': values['out']}], sigterm_timeout='30')
     pantographs = [Node(package='catenary_sim', executable='pantograph_node', name='pantograph_node',
@@ -27,10 +28,4 @@ def _nodes(context):
 
 
 def generate_launch_description() -> LaunchDescription:
-    return LaunchDescription([
-        *(DeclareLaunchArgument(name, default_value=default, description=description)
-          for name, (default, description) in RUN_ARGUMENTS.items()),
-        DeclareLaunchArgument('out', default_value='out/ros-run', description='bag directory to create'),
-        failures_fail_the_launch(),
-        OpaqueFunction(function=_nodes),
-    ])
+    return LaunchDescription([*declared(ARGUMENTS), failures_fail_the_launch(), OpaqueFunction(function=_nodes)])

@@ -6,18 +6,17 @@ description; its recording is a rosbag2 directory that `ros2 bag info/play` read
 the scenario's values; the launch exits 1 if the run does not complete.
 """
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, ExecuteProcess, OpaqueFunction
-from launch.substitutions import LaunchConfiguration
+from launch.actions import ExecuteProcess, OpaqueFunction
 from launch_ros.substitutions import ExecutableInPackage
 
-from catenary_sim.ros_launch import RUN_ARGUMENTS, failures_fail_the_launch
+from catenary_sim.ros_launch import RUN_ARGUMENTS, argument_values, declared, failures_fail_the_launch
 
 ARGUMENTS = {**RUN_ARGUMENTS, 'stepper': ('central-difference', 'the catenary integrator'),
              'out': ('out/launch-run', 'bag directory to create')}
 
 
 def _run(context):
-    values = {name: LaunchConfiguration(name).perform(context) for name in ARGUMENTS}
+    values = argument_values(context, ARGUMENTS)
     command = [ExecutableInPackage('catenary-sim', 'catenary_sim'), 'run', values['scenario'],
                '--stepper', values['stepper'], '--out', values['out']]
     for name in ('speed', 'pantographs', 'spacing'):
@@ -29,7 +28,4 @@ def _run(context):
 
 
 def generate_launch_description() -> LaunchDescription:
-    return LaunchDescription([*(DeclareLaunchArgument(name, default_value=default, description=description)
-                                for name, (default, description) in ARGUMENTS.items()),
-                              failures_fail_the_launch(),
-                              OpaqueFunction(function=_run)])
+    return LaunchDescription([*declared(ARGUMENTS), failures_fail_the_launch(), OpaqueFunction(function=_run)])

@@ -76,6 +76,8 @@ def pytest_collection_modifyitems(config, items):
     reason = ros_missing()
     if reason is None:
         return
+    if config.getoption('--require-ros'):
+        raise pytest.UsageError(f'--require-ros: the ROS tests cannot run here: {reason}')
     for item in items:
         if item.get_closest_marker('ros') is not None:
             item.add_marker(pytest.mark.skip(reason=reason))
@@ -83,8 +85,11 @@ def pytest_collection_modifyitems(config, items):
 
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_makereport(item, call):
+    """Under --require-ros a ros test that skips (by itself: pytest.skip, importorskip) is a failure."""
     outcome = yield
     report = outcome.get_result()
-    if report.skipped and item.config.getoption('--require-ros') and item.get_closest_marker('ros') is not None:
+    if report.skipped and not hasattr(report, 'wasxfail') and item.config.getoption('--require-ros') \
+            and item.get_closest_marker('ros') is not None:
+        reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else report.longrepr
         report.outcome = 'failed'
-        report.longrepr = f'skipped under --require-ros: {report.longrepr}'
+        report.longrepr = f'skipped under --require-ros: {reason}'

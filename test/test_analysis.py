@@ -8,7 +8,7 @@ import pytest
 from rosbags.rosbag2 import StoragePlugin, Writer
 
 from catenary_sim import messages as m
-from catenary_sim.analysis import AnalysisError, load_recording, pantograph_report, window_of
+from catenary_sim.analysis import AnalysisError, covered_window, load_recording, pantograph_report, window_of
 from catenary_sim.cli import main
 from catenary_sim.runner import run_in_process
 from catenary_sim.simulation import RunSettings
@@ -171,3 +171,20 @@ def test_replay_drives_any_pantograph(recorded):
     replayed, _ = replay(recording, 0, pantograph=device)
     assert device.steps == len(replayed)
     assert (replayed == 1000.0 * recording.series(0).wire_height).all()
+
+
+def test_a_window_wider_than_the_recording_is_cut_to_what_it_covers(recorded, tmp_path, capsys):
+    # seed_tgv, two pantographs 40 m apart: the trailing one starts at 0 m, the leading one ends at 189 m
+    # (the window's end), so every pantograph passed over 40-189 m
+    recording = load_recording(recorded.directory)
+    assert main(['analyze', str(recorded.directory), '--window', '-500', '5000', '--json',
+                 str(tmp_path / 'wide.json')]) == 0
+    printed = capsys.readouterr().out
+    window, note = covered_window(recording, (-500.0, 5000.0))
+    assert f'window -500-5000 m cut to {window[0]:g}-{window[1]:g} m' in printed and note in printed
+    positions = [recording.series(i).position for i in (0, 1)]
+    assert window == (max(p.min() for p in positions), min(p.max() for p in positions))
+    assert json.loads((tmp_path / 'wide.json').read_text())['windows_m'][recording.name] == list(window)
+    assert covered_window(recording, (126.0, 150.0)) == ((126.0, 150.0), None)    # inside: not cut
+    with pytest.raises(AnalysisError, match=r'the window 500-600 m lies outside what the recording covers'):
+        covered_window(recording, (500.0, 600.0))

@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -212,12 +213,14 @@ def _default_sigint() -> None:
 
 
 @pytest.mark.parametrize('transport', TRANSPORTS)
-def test_launch_command_and_ctrl_c(tmp_path, transport):
+@pytest.mark.parametrize('stop', ['ctrl-c', 'sigterm'])
+def test_launch_command_and_ctrl_c_or_sigterm(tmp_path, transport, stop):
     # catenary-sim launch starts the node processes over DDS; a terminal's Ctrl-C (SIGINT to the whole
-    # process group) stops all of them, the catenary node leaving a closed bag and a summary saying so.
-    # SIGINT's disposition is restored in the launcher: a shell without job control starts background jobs
-    # (a suite run with `&`) with SIGINT ignored, which every process inherits, and Python then never turns
-    # it into KeyboardInterrupt.
+    # process group) stops all of them, and so does a SIGTERM to the launcher alone (a service manager's,
+    # kill's), which it forwards: the catenary node leaves a closed bag and a summary saying so, no node
+    # outlives the launcher. SIGINT's disposition is restored in the launcher: a shell without job control
+    # starts background jobs (a suite run with `&`) with SIGINT ignored, which every process inherits, and
+    # Python then never turns it into KeyboardInterrupt.
     out = tmp_path / 'launched'
     launcher = subprocess.Popen([sys.executable, '-m', 'catenary_sim', 'launch', 'pantocat', '--domain', str(BASE + 9),
                                  '--transport', transport, '--out', str(out)], stdout=subprocess.PIPE,
@@ -226,9 +229,15 @@ def test_launch_command_and_ctrl_c(tmp_path, transport):
     while not out.exists() and time.monotonic() < deadline:
         time.sleep(0.05)
     time.sleep(1.0)
-    os.killpg(launcher.pid, signal.SIGINT)
+    nodes = [int(pid) for pid in Path(f'/proc/{launcher.pid}/task/{launcher.pid}/children').read_text().split()]
+    assert len(nodes) == 2            # the catenary and its pantograph
+    if stop == 'ctrl-c':
+        os.killpg(launcher.pid, signal.SIGINT)
+    else:
+        launcher.send_signal(signal.SIGTERM)
     stdout, _ = launcher.communicate(timeout=60)
     assert launcher.returncode == 130 and 'INCOMPLETE' in stdout
+    assert not [pid for pid in nodes if Path(f'/proc/{pid}').exists()]     # every node ended (and reaped)
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['complete'] is False and 'interrupted' in summary['reason']
     read_bag(out)  # closed and readable

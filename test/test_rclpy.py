@@ -6,6 +6,8 @@ import time
 import numpy as np
 import pytest
 
+from conftest import dds_domain
+
 from catenary_sim import messages as m
 
 pytestmark = pytest.mark.ros
@@ -13,7 +15,8 @@ pytestmark = pytest.mark.ros
 
 def test_messages_cross_between_rclpy_nodes():
     from catenary_sim.transport.ros import RclpyTransport
-    sender, receiver = RclpyTransport('test_sender'), RclpyTransport('test_receiver')
+    # one rclpy context per process: its domain is this run's (set by the first transport)
+    sender, receiver = RclpyTransport('test_sender', domain=dds_domain(0)), RclpyTransport('test_receiver')
     received = []
     receiver.subscribe('/pantograph_0/uplift', m.UPLIFT, received.append)
     publish = sender.publisher('/pantograph_0/uplift', m.UPLIFT)

@@ -45,9 +45,9 @@ class Processes:
 
     def start(self, *command: str, name: str) -> subprocess.Popen:
         """Start ``command``, its output in ``name``.out / .err under the test's directory."""
-        process = subprocess.Popen(list(command), env=self.environment, cwd=self.directory, text=True,
-                                   stdout=(self.directory / f'{name}.out').open('w'),
-                                   stderr=(self.directory / f'{name}.err').open('w'), start_new_session=True)
+        with (self.directory / f'{name}.out').open('w') as out, (self.directory / f'{name}.err').open('w') as err:
+            process = subprocess.Popen(list(command), env=self.environment, cwd=self.directory, text=True,
+                                       stdout=out, stderr=err, start_new_session=True)
         self.started.append(process)
         return process
 
@@ -81,6 +81,7 @@ def ros_on(tmp_path):
     made: list[Processes] = []
 
     def make(offset: int) -> Processes:
+        """The processes of this test on domain ``offset``."""
         made.append(Processes(dds_domain(offset), tmp_path))
         return made[-1]
 
@@ -148,18 +149,19 @@ def test_pip_puts_the_scripts_in_the_environment_bin(tmp_path):
 # --- the nodes under ros2 run ----------------------------------------------------------------------------------
 
 SIM_TIME_LISTENER = textwrap.dedent('''
-    # A plain rclpy node with use_sim_time: reads its clock until it shows 2 s (or a minute has passed), then
-    # prints the last reading (ns) and how often the clock went back.
+    # A plain rclpy node with use_sim_time: reads its clock until it has stood still for 3 s after moving (the
+    # run's end; at most 2 minutes), printing each reading as "wall-clock ns, its clock's ns".
     import time
     import rclpy
     from rclpy.parameter import Parameter
     rclpy.init()
     node = rclpy.create_node('sim_time_listener', parameter_overrides=[Parameter('use_sim_time', value=True)])
-    readings, deadline = [0], time.monotonic() + 60
-    while readings[-1] < 2e9 and time.monotonic() < deadline:
+    last, moved, deadline = 0, time.monotonic(), time.monotonic() + 120
+    while time.monotonic() < deadline and not (last > 0 and time.monotonic() - moved > 3):
         rclpy.spin_once(node, timeout_sec=0.05)
-        readings.append(node.get_clock().now().nanoseconds)
-    print(readings[-1], sum(b < a for a, b in zip(readings, readings[1:])), flush=True)
+        now = node.get_clock().now().nanoseconds
+        moved, last = (time.monotonic(), now) if now != last else (moved, last)
+        print(time.time_ns(), now, flush=True)
 ''')
 
 
@@ -189,23 +191,33 @@ def test_ros2_run_nodes_lockstep_and_show_in_the_graph(ros_on, tmp_path):
                            '--spans', '12', '--index', '0', name='pantograph')
     ros.wait_for_output('catenary', 'step 1', 60)
     assert '/pantograph_0/pantograph_node' in ros.ros2('node', 'list', '--no-daemon')
+    hz_started = time.time_ns()
     rates = subprocess.run(['timeout', '-s', 'INT', '5', 'ros2', 'topic', 'hz', '/clock'], env=ros.environment,
                            text=True, capture_output=True).stdout
+    hz_ended = time.time_ns()
     measured = [float(rate) for rate in re.findall(r'average rate: ([\d.]+)', rates)]
-    # paced at 1 kHz: the exchanges come at 1 kHz, behind by any misses (their count is in the summary).
-    # The bound below is loose because ros2 topic hz, a Python subscriber keeping the last 10, falls behind on
-    # a loaded 2-core machine running three other ROS processes; as fast as possible the run would go at
-    # about 500 steps/s over rclpy here, and the bound above catches pacing that runs ahead.
-    assert measured and 200 < measured[-1] < 1100, rates
+    # a second pantograph node given only its index as a parameter lands in its own namespace (made again
+    # there once the parameter is read); it belongs to no run here and is stopped at the test's end
+    ros.start('ros2', 'run', 'catenary_sim', 'pantograph_node', '--ros-args', '-p', 'index:=1', '-p',
+              'pantographs:=2', '-p', 'spacing:=40.0', name='second')
+    deadline = time.monotonic() + 30
+    while '/pantograph_1/pantograph_node' not in ros.ros2('node', 'list', '--no-daemon'):
+        assert time.monotonic() < deadline, 'pantograph_node -p index:=1 did not appear as /pantograph_1/...'
     assert catenary.wait(timeout=120) == 0, ros.output('catenary')
     assert pantograph.wait(timeout=30) == 0, ros.output('pantograph')
-    assert listener.wait(timeout=30) == 0, ros.output('listener')
-    # the use_sim_time node read our /clock: sim time (since the run's start, not the wall's 1.7e9 s), never
-    # going back, past 2 s and within the run (12 spans of 63 m at 250 km/h: 10.9 s)
-    last_ns, backwards = map(int, ros.output('listener').split()[:2])
-    assert 2e9 <= last_ns <= 11e9 and backwards == 0
+    assert listener.wait(timeout=60) == 0, ros.output('listener')
+    # the use_sim_time node read our /clock: the run's time (from 0, not the wall's 1.7e9 s), never going
+    # back, to the run's last step (12 spans of 63 m at 250 km/h: 10.9 s)
+    wall, clock = np.array([line.split() for line in ros.output('listener').split('\n') if line], dtype=np.int64).T
     summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
     assert summary['complete'] and summary['loop_timing']['paced']
+    assert np.all(np.diff(clock) >= 0) and clock[-1] == round((summary['exchange_steps'] - 1) * 1e6)
+    # ros2 topic hz reads the rate the run kept while it listened (one /clock per step of 1 ms: the listener's
+    # clock advance over that wall time), within 25 %: hz averages over its own window (and on a loaded
+    # machine the paced run falls behind 1 kHz: 215 Hz was seen with the suite's other worker busy)
+    during = (wall >= hz_started) & (wall <= hz_ended)
+    kept = np.ptp(clock[during]) / np.ptp(wall[during]) * 1000.0
+    assert measured and measured[-1] <= 1050.0 and abs(measured[-1] - kept) < 0.25 * kept, (rates, kept)
     # over rclpy as in one process, bit for bit
     reference = _in_process('seed_tgv', tmp_path / 'reference', {'line.spans': 12})
     assert np.array_equal(_forces(tmp_path / 'run'), _forces(reference))
@@ -258,8 +270,12 @@ def test_ros2_launch_fails_when_a_node_fails(ros_on, tmp_path):
     out.mkdir()
     launch = ros.start('ros2', 'launch', 'catenary_sim', 'nodes.launch.py', 'scenario:=seed_tgv', f'out:={out}',
                        name='launch')
+    started = time.monotonic()
     assert launch.wait(timeout=120) == 1
-    assert 'catenary_node-1 exited with status 2' in ros.output('launch')
+    output = ros.output('launch')
+    assert 'catenary_node-1 exited with status 2' in output and 'pantograph_node: interrupted' in output
+    # the pantograph was stopped, not left to its 30 s start-up timeout
+    assert time.monotonic() - started < 25
 
 
 # --- the HIL relay to a controller stack -------------------------------------------------------------------------
@@ -433,4 +449,8 @@ def test_ros2_bag_record_of_a_live_run_is_analysed_and_replayed(ros_on, tmp_path
     assert statistics['recorded'] == statistics['live']           # the same statistics, spans included
     replayed = subprocess.run([*cli, 'replay', str(recorded), '--config', 'seed_tgv'], capture_output=True,
                               text=True)
-    assert replayed.returncode == 0 and '(identical)' in replayed.stdout, replayed.stdout + replayed.stderr
+    assert replayed.returncode == 0, replayed.stderr
+    if steps[0] == 0:      # the recorder had every step: the pantograph's own forces come back to the bit
+        assert '(identical)' in replayed.stdout, replayed.stdout
+    else:                  # it joined late: said so, since the replay starts from the static state there
+        assert f'the recording starts at step {steps[0]} ' in replayed.stdout, replayed.stdout

@@ -11,8 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from catenary_sim.analysis import AnalysisError, load_recording, pantograph_report, series_table, window_of, \
-    with_run
+from catenary_sim.analysis import AnalysisError, covered_window, load_recording, pantograph_report, series_table, \
+    window_of, with_run
 from catenary_sim.cli.run import STATISTICS
 
 COLUMNS = STATISTICS
@@ -55,6 +55,11 @@ def run(args: argparse.Namespace) -> int:
         recordings = [with_run(load_recording(bag), scenario) for bag in args.bags]
         window = tuple(args.window) if args.window else None
         windows = {r.name: window_of(r, window) for r in recordings}
+        if window is not None:                      # a window of the user's: the part each bag covers
+            for recording in recordings:
+                windows[recording.name], cut = covered_window(recording, window)
+                if cut:
+                    print(cut)
         results = {r.name: pantograph_report(r, windows[r.name]) for r in recordings}
     except AnalysisError as problem:
         raise SystemExit(f'catenary-sim analyze: {problem}') from None
@@ -184,7 +189,9 @@ def run_replay(args: argparse.Namespace) -> int:
             recording = with_run(recording, scenario, RunSettings.from_scenario(
                 scenario, speed=speed, exchange_step=recording.exchange_step))
         elif args.speed is not None:
-            raise AnalysisError('--speed: only for a bag that carries no run settings (this one runs at its own)')
+            raise AnalysisError('--speed: only for a bag that carries no run settings (this one runs at its own)'
+                                if recording.settings is not None else
+                                '--speed: needs --config, the scenario the bag was run with')
         relayed = _relayed_pantograph(args, recording, scenario)
         complete = False
         try:
@@ -195,6 +202,10 @@ def run_replay(args: argparse.Namespace) -> int:
                 relayed.close(complete)
     except AnalysisError as problem:
         raise SystemExit(f'catenary-sim replay: {problem}') from None
+    first_step = round(recording.series(args.pantograph).time[0] / recording.exchange_step)
+    if first_step > 0:          # a recorder that joined a live run late
+        print(f'the recording starts at step {first_step} (t = {first_step * recording.exchange_step:.3f} s): the '
+              'pantograph starts there in its static state, not in the run\'s, so its first forces differ')
     rate = 1.0 / recording.exchange_step
     window = window_of(recording, None)
     inside = (recording.series(args.pantograph).position >= window[0]) & \

@@ -165,13 +165,15 @@ def fill_rig_parser(parser: argparse.ArgumentParser) -> None:
     add_rig_options(parser)
 
 
-def rig_emulator(args: argparse.Namespace, stop: threading.Event | None = None, ros_argv: Sequence[str] = ()
-                 ) -> int:
-    """Serve one run's commands until a hold (or ``stop``); ``ros_argv``: ROS arguments for rclpy."""
+def rig_emulator(args: argparse.Namespace, stop: threading.Event | None = None, ros_argv: Sequence[str] = (),
+                 parser: argparse.ArgumentParser | None = None) -> int:
+    """Serve one run's commands until a hold (or ``stop``); ``ros_argv``: the command line with its ROS
+    arguments for rclpy, ``parser`` its flags' parser (for the ROS parameters)."""
     from catenary_sim.cli.nodes import node_transport, pantograph_namespace, uses_ros
 
     # under ROS the node is made first: its parameters set the options (the interface among them)
-    transport = node_transport(args, list(ros_argv), 'rig_emulator', pantograph_namespace) if uses_ros(args) else None
+    transport = node_transport(args, list(ros_argv), 'rig_emulator', pantograph_namespace, parser) \
+        if uses_ros(args) else None
     try:
         if args.interface == 'topics' and transport is None:
             transport = node_transport(args, [], 'rig_emulator', pantograph_namespace)
@@ -230,7 +232,7 @@ def rig_emulator_node_main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog='rig_emulator_node', description='An emulated HIL rig.')
     fill_rig_parser(parser)
     args, argv = parse_node_args(parser, argv)
-    return guarded(lambda: rig_emulator(args, ros_argv=argv), 'rig_emulator_node')
+    return guarded(lambda: rig_emulator(args, ros_argv=argv, parser=parser), 'rig_emulator_node')
 
 
 if __name__ == '__main__':

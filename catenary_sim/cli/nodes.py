@@ -1,4 +1,4 @@
-"""``catenary_node`` and ``pantograph_node`` as processes over Cyclone DDS, and ``catenary-sim launch``.
+"""``catenary_node`` and ``pantograph_node`` as processes over Cyclone DDS or rclpy, and ``catenary-sim launch``.
 
 Without ROS the node scripts take their parameters as flags (the same names as the ROS parameters):
 scenario, speed (km/h), pantographs, spacing, stepper, contact, exchange step, timeouts, DDS domain.
@@ -65,6 +65,7 @@ def common_node_options(parser: argparse.ArgumentParser) -> None:
 
 
 def add_transport_option(parser: argparse.ArgumentParser) -> None:
+    """--transport auto|dds|ros."""
     parser.add_argument('--transport', choices=['auto', 'dds', 'ros'], default='auto',
                         help='ros: rclpy in a sourced ROS 2 Jazzy (parameters also by --ros-args -p NAME:=VALUE '
                              'and --params-file); dds: Cyclone DDS from PyPI, no ROS; auto (default): ros where '
@@ -72,14 +73,15 @@ def add_transport_option(parser: argparse.ArgumentParser) -> None:
 
 
 def _catenary_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog='catenary_node', description='The catenary node over Cyclone DDS.')
+    parser = argparse.ArgumentParser(prog='catenary_node', description='The catenary node over Cyclone DDS or rclpy.')
     common_node_options(parser)
     parser.add_argument('--out', type=Path, metavar='DIR', help='bag directory to create')
     return parser
 
 
 def _pantograph_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog='pantograph_node', description='One pantograph node over Cyclone DDS.')
+    parser = argparse.ArgumentParser(prog='pantograph_node',
+                                     description='One pantograph node over Cyclone DDS or rclpy.')
     common_node_options(parser)
     parser.add_argument('--index', type=int, default=0, help='which pantograph (0 leads); namespace '
                                                                '/pantograph_<index>')
@@ -130,10 +132,16 @@ def pantograph_namespace(args: argparse.Namespace) -> str:
     return f'/pantograph_{args.index}'
 
 
+FIXED_BEFORE_PARAMETERS = ('domain', 'transport', 'dds_config')
+"""Flags that choose the transport itself, so they cannot come as ROS parameters (read once the node exists)."""
+
+
 def node_transport(args: argparse.Namespace, argv: list[str], node_name: str,
-                   namespace: Callable[[argparse.Namespace], str] = lambda args: '/') -> Any:
-    """The transport the flags ask for; under ROS its node's parameters override the flags of the same name,
-    and the node is in ``namespace(args)`` unless ``--ros-args -r __ns:=...`` puts it elsewhere."""
+                   namespace: Callable[[argparse.Namespace], str] = lambda args: '/',
+                   parser: argparse.ArgumentParser | None = None) -> Any:
+    """The transport the flags ask for. Under ROS the node's parameters set the flags of the same name (read
+    through ``parser``, so with the flags' types and checks), and the node is in ``namespace(args)`` unless
+    ``--ros-args -r __ns:=...`` puts it elsewhere."""
     if not uses_ros(args):
         from catenary_sim.transport.dds import DdsTransport   # cyclonedds: only where DDS is used
 
@@ -142,18 +150,46 @@ def node_transport(args: argparse.Namespace, argv: list[str], node_name: str,
     from catenary_sim.transport.ros import RclpyTransport
     while True:
         requested = namespace(args)
-        transport = RclpyTransport(node_name, requested, args=['program', *argv], domain=args.domain)
-        for name, value in transport.parameters().items():
-            if not hasattr(args, name):
-                transport.close()
-                raise ValueError(f'parameter {name!r} is not one of {", ".join(sorted(vars(args)))}')
-            setattr(args, name, Path(value) if name == 'out' else value)
+        transport = RclpyTransport(node_name, requested, args=['program', *argv], domain=args.domain,
+                                   dds_config=args.dds_config)
+        try:
+            _apply_parameters(args, transport.parameters(), argv, parser)
+        except BaseException:
+            transport.close()
+            raise
         # a parameter (index) may move the node: made again where it belongs, if no remapping placed it
         if transport.node.get_namespace() != requested or namespace(args) == requested:
             transport.declare({name: str(value) if isinstance(value, Path) else value
-                               for name, value in vars(args).items()})
+                               for name, value in vars(args).items() if name not in FIXED_BEFORE_PARAMETERS})
             return transport
         transport.close()
+
+
+def _apply_parameters(args: argparse.Namespace, parameters: dict[str, Any], argv: list[str],
+                      parser: argparse.ArgumentParser | None) -> None:
+    """Set ``args`` from ROS parameters: each given as its flag after the command line's own flags and parsed
+    again by ``parser`` (a bad value is refused as the flag's would be); ValueError for an unknown one."""
+    for name in parameters:
+        if not hasattr(args, name):
+            raise ValueError(f'parameter {name!r} is not one of {", ".join(sorted(vars(args)))}')
+        if name in FIXED_BEFORE_PARAMETERS:
+            raise ValueError(f'parameter {name!r}: it chooses the transport before the parameters are read; give '
+                             f'--{name.replace("_", "-")} (the domain also by ROS_DOMAIN_ID)')
+    if not parameters or parser is None:
+        return
+    from rclpy.utilities import remove_ros_args
+
+    options = {action.dest: action for action in parser._actions if action.option_strings}
+    flags = remove_ros_args(args=['program', *argv])[1:]
+    for name, value in parameters.items():
+        option = options[name].option_strings[-1]
+        if options[name].nargs == 0:            # a switch: true sets it (false leaves the command line's)
+            if not isinstance(value, bool):
+                raise ValueError(f'parameter {name!r}: got {value!r}; expected true or false')
+            flags += [option] if value else []
+        else:
+            flags += [option, str(value)]
+    vars(args).update(vars(parser.parse_args(flags)))
 
 
 def guarded(run: Callable[[], int], name: str) -> int:
@@ -175,10 +211,11 @@ def guarded(run: Callable[[], int], name: str) -> int:
 
 def catenary_node_main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``catenary_node``."""
-    args, argv = parse_node_args(_catenary_parser(), argv)
+    parser = _catenary_parser()
+    args, argv = parse_node_args(parser, argv)
 
     def run() -> int:
-        transport = node_transport(args, argv, 'catenary_node')
+        transport = node_transport(args, argv, 'catenary_node', parser=parser)
         scenario = scenario_from_args(args.scenario, args)
         settings = settings_from_args(scenario, args)
         directory = args.out or default_directory(scenario.name, settings)
@@ -199,10 +236,11 @@ def catenary_node_main(argv: Sequence[str] | None = None) -> int:
 
 def pantograph_node_main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``pantograph_node``."""
-    args, argv = parse_node_args(_pantograph_parser(), argv)
+    parser = _pantograph_parser()
+    args, argv = parse_node_args(parser, argv)
 
     def run() -> int:
-        transport = node_transport(args, argv, 'pantograph_node', pantograph_namespace)
+        transport = node_transport(args, argv, 'pantograph_node', pantograph_namespace, parser)
         scenario = scenario_from_args(args.scenario, args)
         relay = relay_from_args(args)
         try:
@@ -226,9 +264,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         'launch', help='start catenary_node and N pantograph_node processes over DDS (loopback) or ROS 2',
         description='Start one catenary_node and N pantograph_node processes lock-stepped over Cyclone DDS '
-                    '(bound to loopback by default) or rclpy (--transport), wait for them and print the summary. Ctrl-C stops all of '
-                    'them; the catenary node closes its bag. With --relay the pantograph nodes relay to '
-                    'controllers; with --emulate-rig as well, an emulated rig per pantograph is started.')
+                    '(bound to loopback by default) or rclpy (--transport), wait for them and print the summary. '
+                    'Ctrl-C or SIGTERM stops all of them; the catenary node closes its bag. With --relay the '
+                    'pantograph nodes relay to controllers; with --emulate-rig as well, an emulated rig per '
+                    'pantograph is started.')
     parser.add_argument('config', nargs='?', default=DEFAULT_SCENARIO, help='scenario file or shipped name')
     parser.add_argument('--speed', type=float, metavar='KMH')
     parser.add_argument('--pantographs', type=int, metavar='N')
@@ -288,27 +327,48 @@ def launch(args: argparse.Namespace) -> int:
     python = [sys.executable, '-m', 'catenary_sim.nodes']
     if args.emulate_rig and args.relay is None:
         raise ValueError('--emulate-rig: needs --relay udp or --relay topics (the rigs answer a relay)')
-    rigs = [subprocess.Popen(python + ['rig', *common, *rig_process_arguments(args), '--index', str(i)])
-            for i in range(settings.pantographs)] if args.emulate_rig else []
-    processes = [subprocess.Popen(python + ['pantograph', *common, *relay_arguments(args), '--index', str(i)])
-                 for i in range(settings.pantographs)]
-    processes.insert(0, subprocess.Popen(python + ['catenary', *common, '--out', str(directory)]))
-    processes += rigs
+    started: list[subprocess.Popen] = []
+
+    def start(*arguments: str) -> subprocess.Popen:
+        started.append(subprocess.Popen([*python, *arguments]))
+        return started[-1]
+
+    processes: list[subprocess.Popen] = []
     try:
+        _forward_sigterm(started)
+        rigs = [start('rig', *common, *rig_process_arguments(args), '--index', str(i))
+                for i in range(settings.pantographs)] if args.emulate_rig else []
+        pantographs = [start('pantograph', *common, *relay_arguments(args), '--index', str(i))
+                       for i in range(settings.pantographs)]
+        processes = [start('catenary', *common, '--out', str(directory)), *pantographs, *rigs]
         while processes[0].poll() is None:          # the catenary decides when the run is over
             time.sleep(0.1)
         _wait_all(processes[1:], args.timeout + 5)
-    except KeyboardInterrupt:                       # a terminal's Ctrl-C reaches the nodes too
-        _wait_all(processes, GRACE)
+    except KeyboardInterrupt:                       # a terminal's Ctrl-C reaches the nodes too; a SIGTERM
+        _wait_all(started, GRACE)                   # was forwarded to them
+        if not processes:
+            return 130                              # stopped while the nodes were being started
     codes = [_exit_status(p.wait()) for p in processes]
     summary_file = Path(directory) / 'summary.json'
     if summary_file.is_file():
         summary = json.loads(summary_file.read_text())
         count = settings.pantographs
-        rig_codes = f', rig_emulator exits {codes[1 + count:]}' if rigs else ''
+        rig_codes = f', rig_emulator exits {codes[1 + count:]}' if args.emulate_rig else ''
         print(f"launch: catenary_node exit {codes[0]}, pantograph_node exits {codes[1:1 + count]}{rig_codes}; "
               f"{'complete' if summary['complete'] else 'INCOMPLETE: ' + str(summary['reason'])}")
     return max(codes)
+
+
+def _forward_sigterm(processes: list[subprocess.Popen]) -> None:
+    """A SIGTERM to the launcher (a service manager, ``kill``) reaches only it, not its nodes as a terminal's
+    Ctrl-C does: it is passed on to every node still running, then ends the launcher's wait like Ctrl-C."""
+    def handler(signum: int, frame: object) -> None:
+        for process in processes:
+            if process.poll() is None:
+                process.send_signal(signal.SIGTERM)
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, handler)
 
 
 def _wait_all(processes: list[subprocess.Popen], grace: float) -> None:

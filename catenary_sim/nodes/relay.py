@@ -69,7 +69,8 @@ class RelayNode(PantographEndpoint):
         super().__init__(index, transport)
         self.link = link
         self.timeout = timeout
-        self.first_answer_timeout = timeout if first_answer_timeout is None else max(timeout, first_answer_timeout)
+        self.first_answer_timeout = timeout if first_answer_timeout is None else \
+            max(timeout, first_answer_timeout)
         self.compensator = compensator
         self.limits = limits
         self.counts.update({'awaiting_controller': 0, 'stale_measurement': 0, 'early_measurement': 0,

@@ -54,9 +54,11 @@ def serve_catenary(scenario: Scenario, settings: RunSettings, directory: Path, t
             elif time.monotonic() - max(heard, resent) > RESEND:
                 node.resend()
                 resent = time.monotonic()
-            if time.monotonic() - heard > timeout:
+            # step 0's answers may take the start-up timeout: a relay's controller may still be being found
+            allowed = timeout if node.step else startup_timeout
+            if time.monotonic() - heard > allowed:
                 silent = ', '.join(f'pantograph_{i}' for i in node.missing())
-                reason = f'{silent} silent for {timeout:g} s at step {node.step} (t = {node.time_ns * 1e-9:.3f} s)'
+                reason = f'{silent} silent for {allowed:g} s at step {node.step} (t = {node.time_ns * 1e-9:.3f} s)'
                 node.hold('peer silent', reason)
                 raise PeerSilent(reason)
 

@@ -8,15 +8,38 @@ Tested where rclpy imports; elsewhere those tests are skipped.
 from __future__ import annotations
 
 import importlib
+import importlib.resources
+import os
 import time
+from pathlib import Path
 from typing import Any
 
 from catenary_sim import messages as m
 from catenary_sim.transport import DEPTH, Callback, Publish, wait_until
 
 
+NO_LINGER = '<Internal><WriterLingerDuration>0 s</WriterLingerDuration></Internal>'
+"""A Cyclone configuration fragment: writers deleted with unacknowledged data do not wait (Cyclone's default
+is 1 s each)."""
+
 ROS_BUILTIN_PARAMETERS = {'use_sim_time', 'start_type_description_service'}
 """Parameters every rclpy node declares itself (not ours to read)."""
+
+
+def configure_cyclone(dds_config: Path | None = None) -> None:
+    """Before rclpy starts on rmw_cyclonedds_cpp: its configuration is ``dds_config`` if given, else the
+    environment's CYCLONEDDS_URI, else the shipped loopback-only one, with writers that do not linger. A node
+    flushes its last messages (``flush``) before it closes; past that, each writer deleted with data a dead
+    reader never acknowledged would hold the exit 1 s (3 s for the catenary node with a killed pantograph)."""
+    if os.environ.get('RMW_IMPLEMENTATION') != 'rmw_cyclonedds_cpp':
+        return
+    if dds_config is not None:
+        base = Path(dds_config).resolve().as_uri()
+    else:
+        base = os.environ.get('CYCLONEDDS_URI') or \
+            Path(str(importlib.resources.files('catenary_sim') / 'dds' / 'localhost.xml')).as_uri()
+    if NO_LINGER not in base:
+        os.environ['CYCLONEDDS_URI'] = f'{base},{NO_LINGER}'
 
 
 def ros_class(msgtype: str) -> type:
@@ -32,9 +55,10 @@ class RclpyTransport:
     _open = 0
 
     def __init__(self, node_name: str, namespace: str = '/', args: list[str] | None = None,
-                 domain: int | None = None):
-        """``args``: the command line's ROS arguments; ``domain``: the ROS domain id (None: ROS_DOMAIN_ID, else
-        0) of the process's rclpy context, set by the first transport made."""
+                 domain: int | None = None, dds_config: Path | None = None):
+        """``args``: the command line's ROS arguments; ``domain`` (None: ROS_DOMAIN_ID, else 0) and
+        ``dds_config`` (see configure_cyclone) are those of the process's rclpy context, set by the first
+        transport made."""
         import rclpy
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
         from rclpy.signals import SignalHandlerOptions
@@ -43,11 +67,12 @@ class RclpyTransport:
             # Our own signal handling (Ctrl-C is a KeyboardInterrupt, SIGTERM likewise): rclpy's would
             # invalidate the context at once, and the safe hold, the last answers and the flush before
             # exiting could no longer be published.
+            configure_cyclone(dds_config)
             rclpy.init(args=args, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
         self._rclpy = rclpy
-        RclpyTransport._open += 1
         self.node = rclpy.create_node(node_name, namespace=namespace,
                                       automatically_declare_parameters_from_overrides=True)
+        RclpyTransport._open += 1
         self._qos = QoSProfile(depth=DEPTH, reliability=ReliabilityPolicy.RELIABLE,
                                durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
         self._lossless_qos = QoSProfile(depth=DEPTH, reliability=ReliabilityPolicy.RELIABLE,
@@ -69,7 +94,8 @@ class RclpyTransport:
 
         for name, value in values.items():
             if not self.node.has_parameter(name) and (value is None or isinstance(value, (bool, int, float, str))):
-                self.node.declare_parameter(name, value, ParameterDescriptor(dynamic_typing=True))
+                # read once at start: setting one later would change nothing, so ROS refuses it
+                self.node.declare_parameter(name, value, ParameterDescriptor(dynamic_typing=True, read_only=True))
 
     def publisher(self, topic: str, msgtype: str, lossless: bool = False) -> Publish:
         publisher = self.node.create_publisher(ros_class(msgtype), topic,
@@ -118,7 +144,10 @@ class RclpyTransport:
             publisher.wait_for_all_acked(self._rclpy.duration.Duration(seconds=max(0.0, deadline - time.monotonic())))
 
     def close(self) -> None:
+        if self.node is None:
+            return
         self.node.destroy_node()
+        self.node = None
         RclpyTransport._open -= 1
         if RclpyTransport._open == 0:
             self._rclpy.try_shutdown()
