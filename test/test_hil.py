@@ -379,7 +379,7 @@ def _free_udp_port() -> int:
 
 
 def _hil_processes(tmp_path, domain: int, interface: str, scenario: str, out: str, relay_flags: list[str] = (),
-                   transport: str = 'dds', catenary_flags: list[str] = (), rig_late: float | None = None):
+                   transport: str = 'dds', rig_late: float | None = None):
     """rig-emulator, pantograph_node --relay and catenary_node, as a HIL rig engineer starts them: the rig
     first and ready, or ``rig_late`` s after the nodes. On a loaded machine (the suite's parallel workers) a
     rig's start-up alone can take a second."""
@@ -395,7 +395,7 @@ def _hil_processes(tmp_path, domain: int, interface: str, scenario: str, out: st
         emulator = start('rig', *common, '--interface', interface, '--listen', rig)
         emulator.stdout.readline()   # the rig first, ready ("listening on ...", "on topics ...")
     nodes = {'pantograph': start('pantograph', *common, '--relay', interface, '--rig', rig, *relay_flags),
-             'catenary': start('catenary', *common, '--out', str(tmp_path / out), *catenary_flags)}
+             'catenary': start('catenary', *common, '--out', str(tmp_path / out))}
     if rig_late is not None:
         time.sleep(rig_late)
         emulator = start('rig', *common, '--interface', interface, '--listen', rig)
@@ -403,15 +403,15 @@ def _hil_processes(tmp_path, domain: int, interface: str, scenario: str, out: st
 
 
 def test_a_controller_that_answers_late_at_the_start_is_waited_for(tmp_path):
-    # the rig starts 3 s after the nodes (--timeout 1 s, controller timeout 0.5 s): its first answer may take
-    # the start-up timeout (it may still be starting, or being discovered), the rest of the run is lock-stepped
-    processes = _hil_processes(tmp_path, dds_domain(11), 'udp', 'seed_tgv', 'late', ['--controller-timeout', '0.5',
-                               '--timeout', '1'], catenary_flags=['--timeout', '1'], rig_late=3.0)
+    # the rig starts 6 s after the nodes, past their timeouts (5 s, the controller's 1 s; shorter ones fail
+    # under a loaded suite mid-run): its first answer may take the start-up timeout (it may still be starting
+    # or being discovered), the rest of the run is lock-stepped
+    processes = _hil_processes(tmp_path, dds_domain(11), 'udp', 'seed_tgv', 'late', rig_late=6.0)
     for name in ('catenary', 'pantograph', 'rig'):
         assert processes[name].wait(timeout=120) == 0, processes[name].communicate()
     assert json.loads((tmp_path / 'late' / 'summary.json').read_text())['complete']
     relay = json.loads(processes['pantograph'].communicate()[0].split('(relay udp): ', 1)[1].splitlines()[0])
-    assert relay['dropped']['commands_resent'] >= 10       # step 0's command sent again every 0.1 s meanwhile
+    assert relay['dropped']['commands_resent'] >= 20       # step 0's command sent again every 0.1 s meanwhile
 
 
 @pytest.mark.parametrize('interface, domain_offset, transport', [
