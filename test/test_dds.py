@@ -88,12 +88,12 @@ def _launch(tmp_path, domain: int, arguments: list[str], out: str, transport: st
     return catenary, peers
 
 
-@pytest.mark.parametrize('transport', TRANSPORTS)
 @pytest.mark.parametrize('pantographs', [1, 2])
-def test_processes_over_dds_equal_the_in_process_run_bit_for_bit(scenarios, tmp_path, pantographs, transport):
-    # 2 processes (catenary + 1 pantograph) and 3 (two pantographs): the same contact forces, exactly.
+def test_processes_over_dds_equal_the_in_process_run_bit_for_bit(scenarios, tmp_path, pantographs):
+    # 2 processes (catenary + 1 pantograph) and 3 (two pantographs): the same contact forces, exactly (over
+    # rclpy: test_ros, with the nodes started by ros2 run and ros2 launch)
     arguments = ['--pantographs', str(pantographs), '--spacing', '40']
-    catenary, peers = _launch(tmp_path, BASE + 2 + pantographs, arguments, 'dds', transport)
+    catenary, peers = _launch(tmp_path, BASE + 2 + pantographs, arguments, 'dds')
     assert catenary.wait(timeout=120) == 0, catenary.communicate()[1]
     assert all(p.wait(timeout=30) == 0 for p in peers)
     scenario = scenarios['seed_tgv']
@@ -212,8 +212,8 @@ def _default_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
-@pytest.mark.parametrize('transport', TRANSPORTS)
-@pytest.mark.parametrize('stop', ['ctrl-c', 'sigterm'])
+@pytest.mark.parametrize('stop, transport', [('ctrl-c', 'dds'), ('sigterm', 'dds'),
+                                             pytest.param('ctrl-c', 'ros', marks=pytest.mark.ros)])
 def test_launch_command_and_ctrl_c_or_sigterm(tmp_path, transport, stop):
     # catenary-sim launch starts the node processes over DDS; a terminal's Ctrl-C (SIGINT to the whole
     # process group) stops all of them, and so does a SIGTERM to the launcher alone (a service manager's,
