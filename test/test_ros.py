@@ -454,3 +454,22 @@ def test_ros2_bag_record_of_a_live_run_is_analysed_and_replayed(ros_on, tmp_path
         assert '(identical)' in replayed.stdout, replayed.stdout
     else:                  # it joined late: said so, since the replay starts from the static state there
         assert f'the recording starts at step {steps[0]} ' in replayed.stdout, replayed.stdout
+
+
+def test_ctrl_c_of_ros2_launch_closes_the_run(ros_on, tmp_path):
+    # a terminal's Ctrl-C (SIGINT to the launch and its nodes) mid-run: the catenary node closes its bag and
+    # writes its summary over rclpy too, and the launch says the run did not complete (exit 1)
+    ros = ros_on(8)
+    out = tmp_path / 'stopped'
+    launch = ros.start('ros2', 'launch', 'catenary_sim', 'nodes.launch.py', 'scenario:=pantocat', f'out:={out}',
+                       name='launch')
+    deadline = time.monotonic() + 90
+    while not out.exists():
+        assert time.monotonic() < deadline and launch.poll() is None, ros.output('launch')
+        time.sleep(0.1)
+    time.sleep(1.0)
+    os.killpg(launch.pid, signal.SIGINT)
+    assert launch.wait(timeout=60) == 1, ros.output('launch')
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['complete'] is False and 'interrupted' in summary['reason']
+    assert len(_forces(out)) == summary['stopped_at_step'] or len(_forces(out)) == summary['stopped_at_step'] + 1

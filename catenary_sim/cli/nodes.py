@@ -20,7 +20,7 @@ from typing import Any
 
 from catenary_sim.cli.errors import USER_ERRORS
 from catenary_sim.cli.run import ProgressLine, add_run_options, default_directory, format_summary, \
-    interrupt_on_sigterm, scenario_from_args, settings_from_args
+    interrupt_once, scenario_from_args, settings_from_args
 from catenary_sim.config import DEFAULT_SCENARIO
 from catenary_sim.cli.hil import add_relay_and_rig_options, add_relay_options, relay_arguments, \
     relay_from_args, rig_arguments
@@ -195,9 +195,9 @@ def _apply_parameters(args: argparse.Namespace, parameters: dict[str, Any], argv
 def guarded(run: Callable[[], int], name: str) -> int:
     """Run a node's body: bad input and faults in one line (exit 2), a safe hold exit 3, interruption
     exit 130."""
-    interrupt_on_sigterm()
     try:
-        return run()
+        with interrupt_once():
+            return run()
     except SafeHoldError as error:
         print(f'{name}: safe hold: {error}', file=sys.stderr)
         return SAFE_HOLD_EXIT

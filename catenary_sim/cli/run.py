@@ -2,11 +2,14 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import signal
 import sys
+import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -170,12 +173,29 @@ class ProgressLine:
             print(file=sys.stderr)
 
 
-def interrupt_on_sigterm() -> None:
-    """Turn SIGTERM into KeyboardInterrupt, so a terminated run closes its bag like a Ctrl-C'd one."""
-    def handler(signum: int, frame: object) -> None:
-        raise KeyboardInterrupt
+@contextlib.contextmanager
+def interrupt_once() -> Iterator[None]:
+    """Within it, the first SIGINT or SIGTERM is a KeyboardInterrupt (a terminated run closes its bag like a
+    Ctrl-C'd one) and those after it are dropped, so that they cannot cut the closing short: ros2 launch
+    passes a terminal's Ctrl-C on to its nodes, which have had it already. The handlers before are restored."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    raised: list[int] = []
 
-    signal.signal(signal.SIGTERM, handler)
+    def handler(signum: int, frame: object) -> None:
+        if not raised:
+            raised.append(signum)
+            raise KeyboardInterrupt
+
+    previous = {number: signal.getsignal(number) for number in (signal.SIGINT, signal.SIGTERM)}
+    for number in previous:
+        signal.signal(number, handler)
+    try:
+        yield
+    finally:
+        for number, before in previous.items():
+            signal.signal(number, signal.SIG_DFL if before is None else before)
 
 
 def execute(scenario: Any, settings: RunSettings, directory: Path | None, real_time: bool = False,
@@ -183,9 +203,9 @@ def execute(scenario: Any, settings: RunSettings, directory: Path | None, real_t
     """Run with progress on stderr (bad settings raise errors that ``catenary-sim`` reports in a line)."""
     directory = directory or default_directory(scenario.name, settings)
     progress = ProgressLine(f'{scenario.name} {settings.speed / KMH:.0f} km/h')
-    interrupt_on_sigterm()
     try:
-        return run_in_process(scenario, settings, directory, progress, real_time, relay, rig)
+        with interrupt_once():
+            return run_in_process(scenario, settings, directory, progress, real_time, relay, rig)
     finally:
         progress.done()
 
@@ -244,9 +264,9 @@ def run_speeds(args: argparse.Namespace, scenario: Any) -> int:
     if len(set(directories)) < len(directories):
         raise RunError(f"--speed {','.join(f'{s:g}' for s in args.speed)}: a speed is given twice")
     progress = ProgressLine(f"{scenario.name} {','.join(f'{s:g}' for s in args.speed)} km/h")
-    interrupt_on_sigterm()
     try:
-        results = run_batch(scenario, settings, directories, progress)
+        with interrupt_once():
+            results = run_batch(scenario, settings, directories, progress)
     finally:
         progress.done()
     for result in results:
