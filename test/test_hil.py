@@ -411,7 +411,9 @@ def test_a_controller_that_answers_late_at_the_start_is_waited_for(tmp_path):
         assert processes[name].wait(timeout=120) == 0, processes[name].communicate()
     assert json.loads((tmp_path / 'late' / 'summary.json').read_text())['complete']
     relay = json.loads(processes['pantograph'].communicate()[0].split('(relay udp): ', 1)[1].splitlines()[0])
-    assert relay['dropped']['commands_resent'] >= 20       # step 0's command sent again every 0.1 s meanwhile
+    # step 0's command sent again every 0.1 s while it waited: more than 10 times is longer than the 1 s
+    # controller timeout that holds a run later on (how many more depends on how long the nodes took to start)
+    assert relay['dropped']['commands_resent'] > 10
 
 
 @pytest.mark.parametrize('interface, domain_offset, transport', [
