@@ -45,10 +45,18 @@ def with_spans(scenario: Scenario, spans: int) -> Scenario:
 
 
 _WORKER = int(os.environ.get('PYTEST_XDIST_WORKER', 'gw0').removeprefix('gw') or 0)
-DOMAIN_BASE = 20 + 14 * (_WORKER % 4) + (0 if 'PYTEST_XDIST_WORKER' in os.environ else os.getpid() % 11)
-"""DDS domain ids of this test process: DOMAIN_BASE + 0 … 13 (≤ 98: outside the ephemeral port range). Each
-pytest-xdist worker has its own 14 (setup.cfg allows at most 4 workers); a run without workers is placed by
-its process id, apart from another such run."""
+_BASE_FROM_ENVIRONMENT = os.environ.get('CATENARY_TEST_DOMAIN_BASE')
+if 'PYTEST_XDIST_WORKER' in os.environ:
+    DOMAIN_BASE = 20 + 14 * (_WORKER % 4)
+elif _BASE_FROM_ENVIRONMENT is not None:
+    DOMAIN_BASE = int(_BASE_FROM_ENVIRONMENT)
+else:
+    DOMAIN_BASE = 20 + os.getpid() % 11
+"""DDS domain ids of this test process: DOMAIN_BASE + 0 … 13 (≤ 101: their ports stay below the ephemeral
+range). Each pytest-xdist worker has its own 14 (setup.cfg allows at most 4 workers: 20 … 75); a run without
+workers (``-n 0``) takes ``CATENARY_TEST_DOMAIN_BASE`` if set (so that runs side by side in several checkouts
+keep apart: 0 … 19 and 76 … 88 are free of the workers'), else it is placed by its process id."""
+assert 0 <= DOMAIN_BASE <= 88, f'CATENARY_TEST_DOMAIN_BASE: got {DOMAIN_BASE}; allowed 0 … 88'
 
 
 def capture_figures(monkeypatch, module) -> dict:
