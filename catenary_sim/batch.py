@@ -28,7 +28,6 @@ import numpy as np
 from catenary_sim import messages as m
 from catenary_sim.config import Scenario
 from catenary_sim.dynamics import CatenaryDynamics, WireState
-from catenary_sim.kernels import wire_motion
 from catenary_sim.model import build_model
 from catenary_sim.nodes.catenary import (CATENARY_TOPICS, FRAME, SAFE_HOLD_TOPIC, CatenaryMessages, LoopTiming,
                                          contact_force_problem, contact_force_topic, uplift_topic, wire_breach)
@@ -165,7 +164,7 @@ def _exchange_all(runs: list[BatchRun], dynamics: CatenaryDynamics, u: np.ndarra
     for step in range(longest):
         positions = np.array([run.side.positions(step) for run in going])               # runs × pantographs
         speeds = np.array([run.side.settings.speed for run in going])
-        wire = _wire_states(points, positions, speeds, u, v)
+        wire = points.motion(positions, u, v, speeds)
         forces = np.zeros_like(positions)
         for r, run in enumerate(going):
             forces[r] = _exchange(run, step, positions[r], WireState(wire.height[r], wire.velocity[r]),
@@ -175,9 +174,9 @@ def _exchange_all(runs: list[BatchRun], dynamics: CatenaryDynamics, u: np.ndarra
             going, u, v, a = [going[r] for r in keep], u[keep], v[keep], a[keep]
             held, positions, speeds, forces = held[keep], positions[keep], speeds[keep], forces[keep]
         if going:
-            travelled = speeds[None, :, None] * sampled[:, None, None] * dynamics.time_step  # sub-steps × runs, m
-            dofs, weights = points.spread(positions[None] + travelled)
-            stepper.advance_runs(dofs, weights, stepper.held(held, forces, dynamics.substeps), u, v, a)
+            travelled = speeds[None, :] * sampled[:, None] * dynamics.time_step               # sub-steps × runs, m
+            points.refuse(np.ravel(positions[None] + travelled[:, :, None]),
+                          stepper.advance_moving(points.wire, positions, travelled, held, forces, u, v, a))
             held = forces
         for run in going:
             run.step += 1
@@ -190,19 +189,6 @@ def _exchange_all(runs: list[BatchRun], dynamics: CatenaryDynamics, u: np.ndarra
             progress(step + 1, longest)
         if not going:
             return
-
-
-def _wire_states(points: Any, positions: np.ndarray, speeds: np.ndarray, u: np.ndarray, v: np.ndarray
-                 ) -> WireState:
-    """The contact wire under every run's points (runs × points: m and m/s), as CatenaryDynamics.wire_state
-    computes it for one run."""
-    runs, count = positions.shape
-    interpolated = points.interpolate(positions)
-    rows = np.repeat(np.arange(runs), count)[:, None]
-    height, rate = wire_motion(interpolated.shape, interpolated.slope, interpolated.design_height,
-                               interpolated.design_slope, u[rows, interpolated.dofs], v[rows, interpolated.dofs],
-                               np.repeat(speeds, count))
-    return WireState(height.reshape(runs, count), rate.reshape(runs, count))
 
 
 def _contact_wire(dynamics: CatenaryDynamics, nodes: np.ndarray, u: np.ndarray) -> np.ndarray:

@@ -16,13 +16,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from catenary_sim.kernels import interpolate_wire, wire_motion
+from catenary_sim.kernels import interpolate_wire, wire_at, wire_motion
 from catenary_sim.mesh import CONTACT, Array, IntArray
 from catenary_sim.modal import Modes, compute_modes
 from catenary_sim.model import CatenaryModel
 from catenary_sim.statics import StaticSolver
-from catenary_sim.steppers import (EXPLICIT, SecondOrderSystem, StepError, TensionOnlySprings, make_stepper,
-                                   stable_step)
+from catenary_sim.steppers import (EXPLICIT, ExplicitStepper, ModalStepper, SecondOrderSystem, StepError,
+                                   TensionOnlySprings, make_stepper, stable_step)
 from catenary_sim.window import MovingWindow, WindowError
 
 DEFAULT_MODAL_FMAX = 100.0
@@ -95,8 +95,11 @@ class ContactPoints:
         self._local = (model.dofs(CONTACT, 0) + np.arange(2 * k)).astype(np.int64)
         self._k = k
         self.reduced_of_full = model.reduced_index
-        self._wire = (model.element.kind, self._x, self._local, k, self.reduced_of_full, model.form.heights)
-        """The compiled interpolation's description of the contact wire."""
+        self.wire = (model.element.kind, self._x, self._local, k, self.reduced_of_full, model.form.heights)
+        """The compiled interpolation's description of the contact wire (kind, node positions, the first
+        element's DOFs, DOFs per node, reduced DOF of each full one, design per full DOF)."""
+        width = len(self._local)
+        self._point = (np.zeros(width, dtype=np.int64), np.zeros(width), np.zeros(width))
         self._node_dofs: dict[int, tuple[IntArray, tuple[IntArray, NDArray[np.bool_]]]] = {}
 
     def spread(self, positions: Array) -> tuple[IntArray, Array]:
@@ -110,9 +113,17 @@ class ContactPoints:
         """The interpolation of the contact wire at ``positions`` (m), with its derivative along the line
         (one compiled pass: catenary_sim.kernels.interpolate_wire)."""
         flat = np.ascontiguousarray(np.ravel(positions), dtype=float)
-        *arrays, outside = interpolate_wire(*self._wire, flat)
-        self._refuse(flat, outside)
+        *arrays, outside = interpolate_wire(*self.wire, flat)
+        self.refuse(flat, outside)
         return WirePoints(*arrays)
+
+    def motion(self, positions: Array, u: Array, v: Array, speeds: Array) -> WireState:
+        """The wire at points ``positions`` (m, runs × points) of runs in the states ``u`` (m) and ``v``
+        (m/s) (runs × reduced DOFs) moving at ``speeds`` (m/s, one per run): its height and rate (runs ×
+        points), as CatenaryDynamics.wire_state defines them, in one compiled pass (kernels.wire_at)."""
+        height, rate, outside = wire_at(*self.wire, positions, u, v, speeds, *self._point)
+        self.refuse(np.ravel(positions), outside)
+        return WireState(height, rate)
 
     def node_dofs(self, nodes: IntArray) -> tuple[IntArray, NDArray[np.bool_]]:
         """The reduced DOFs of the contact wire's vertical displacement at mesh nodes (0 where fixed), and
@@ -127,7 +138,8 @@ class ContactPoints:
         self._node_dofs[id(nodes)] = (nodes, result)
         return result
 
-    def _refuse(self, positions: Array, outside: int) -> None:
+    def refuse(self, positions: Array, outside: int) -> None:
+        """Refuse the point ``positions[outside]`` (m, flat) off the line (nothing if ``outside`` < 0)."""
         if outside >= 0:
             raise ValueError(f'contact point: got x = {positions[outside]:g} m; it must lie on the line, '
                              f'{self._x[0]:g} m ≤ x ≤ {self._x[-1]:g} m')
@@ -176,7 +188,12 @@ class CatenaryDynamics:
         self.points = ContactPoints(model)
         self._travelled = (self.speed * (np.arange(self.substeps) + self.stepper.load_time)
                            * self.time_step)[:, None]
-        """m: how far a contact point has moved, in each sub-step of an exchange step, where it is loaded."""
+        """m: how far a contact point has moved, in each sub-step of an exchange step, where it is loaded
+        (sub-steps × 1)."""
+        self._state_is_physical = not isinstance(self.stepper, ModalStepper)
+        """Whether the stepper's state is the DOFs' own (not modal coordinates): the wire state is then read
+        from it in one compiled pass."""
+        self._speeds = np.array([self.speed])
 
     def start(self, positions: Array, forces: Array) -> None:
         """Start at rest in the static deflection under ``forces`` (N) at ``positions`` (m)."""
@@ -223,7 +240,13 @@ class CatenaryDynamics:
         the points move on at the train's speed V: the wire's vertical velocity there plus V times its slope
         (the total derivative d/dt w(x + V t, t), what a head on the wire, or an actuator standing in for
         it, moves at)."""
-        points = self.points.interpolate(self._local(positions))
+        local = self._local(positions)
+        if self._state_is_physical:
+            s = self.stepper.state
+            row = (1, len(s.u))
+            wire = self.points.motion(local[None], s.u.reshape(row), s.v.reshape(row), self._speeds)
+            return WireState(wire.height[0], wire.velocity[0])
+        points = self.points.interpolate(local)
         return WireState(*wire_motion(points.shape, points.slope, points.design_height, points.design_slope,
                                       self.stepper.displacement(points.dofs), self.stepper.velocity(points.dofs),
                                       np.full(len(points.dofs), self.speed)))
@@ -238,9 +261,20 @@ class CatenaryDynamics:
         """
         if self.window is not None:
             self.window.follow(positions, self.stepper)
-        dofs, weights = self.points.spread(self._local(positions)[None, :] + self._travelled)
-        self.stepper.advance_loaded(dofs, weights, self.stepper.held(self._held, forces, self.substeps))
-        self._held = np.array(forces, dtype=float)
+        local = self._local(positions)
+        forces = np.asarray(forces, dtype=float)
+        if isinstance(self.stepper, ExplicitStepper) and self.stepper.compiled:
+            s = self.stepper.state
+            row, points = (1, len(s.u)), (1, len(local))
+            outside = self.stepper.advance_moving(self.points.wire, local.reshape(points), self._travelled,
+                                                  self._held.reshape(points), forces.reshape(points),
+                                                  s.u.reshape(row), s.v.reshape(row), s.a.reshape(row))
+            self.points.refuse(np.ravel(local[None, :] + self._travelled), outside)
+            s.step += self.substeps
+        else:
+            dofs, weights = self.points.spread(local[None, :] + self._travelled)
+            self.stepper.advance_held(dofs, weights, self._held, forces)
+        self._held = forces.copy()
 
     @property
     def origin(self) -> float:

@@ -269,6 +269,52 @@ def explicit_substeps(scheme, dt, band, left_rows, left_columns, left_values, ri
                 right[right_rows[e]] = 0.0
 
 
+@numba.njit(cache=True, nogil=True)
+def held_substeps(scheme, dt, band, left_rows, left_columns, left_values, right_rows, right_columns, right_values,
+                  beta, alpha_mass, inverse_mass, damper_pointers, damper_columns, damper_values, upper, lower,
+                  spring_stiffness, spring_preload, spring_damping, special, point_dofs, point_weights, previous,
+                  current, mean_first, forces, u, v, a, work, scratch, saved, special_dofs):
+    """``explicit_substeps`` with the forces (N, runs × points) ``current`` held over all its sub-steps after
+    ``previous`` was held before them: with ``mean_first`` (the leapfrog, whose first sub-step stands for
+    [t_k − Δt/2, t_k + Δt/2]) the first sub-step takes 0.5·(previous + current), as Stepper.held gives them;
+    ``forces`` (sub-steps × runs × points) is their scratch."""
+    for s in range(forces.shape[0]):
+        for r in range(forces.shape[1]):
+            for p in range(forces.shape[2]):
+                forces[s, r, p] = 0.5 * (previous[r, p] + current[r, p]) if mean_first and s == 0 else current[r, p]
+    explicit_substeps(scheme, dt, band, left_rows, left_columns, left_values, right_rows, right_columns,
+                      right_values, beta, alpha_mass, inverse_mass, damper_pointers, damper_columns, damper_values,
+                      upper, lower, spring_stiffness, spring_preload, spring_damping, special, point_dofs,
+                      point_weights, forces, u, v, a, work, scratch, saved, special_dofs)
+
+
+@numba.njit(cache=True, nogil=True)
+def moving_substeps(scheme, dt, band, left_rows, left_columns, left_values, right_rows, right_columns,
+                    right_values, beta, alpha_mass, inverse_mass, damper_pointers, damper_columns, damper_values,
+                    upper, lower, spring_stiffness, spring_preload, spring_damping, special, kind, x, first_dofs,
+                    dofs_per_node, reduced_of_full, design, positions, travelled, previous, current, mean_first,
+                    point_dofs, point_weights, slopes, forces, u, v, a, work, scratch, saved, special_dofs):
+    """``held_substeps`` under forces at moving points on the wire that ``interpolate_wire`` describes
+    (``kind``, ``x``, ``first_dofs``, ``dofs_per_node``, ``reduced_of_full``): in sub-step s run r's point p
+    (``design``: unused here, the wire's design per full DOF) is at ``positions[r, p] + travelled[s, r]`` (m),
+    its force spread with the shape functions there into
+    ``point_dofs`` and ``point_weights`` (sub-steps × runs × points × weights; ``slopes`` their scratch).
+    Returns the flat index (s, r, p) of the first point off the mesh, before anything moves (−1 if none is)."""
+    substeps, runs, points = point_dofs.shape[0], point_dofs.shape[1], point_dofs.shape[2]
+    for s in range(substeps):
+        for r in range(runs):
+            for p in range(points):
+                if not _locate(kind, x, first_dofs, dofs_per_node, reduced_of_full, design,
+                               positions[r, p] + travelled[s, r], point_dofs[s, r, p], point_weights[s, r, p],
+                               slopes[s, r, p])[0]:
+                    return (s * runs + r) * points + p
+    held_substeps(scheme, dt, band, left_rows, left_columns, left_values, right_rows, right_columns, right_values,
+                  beta, alpha_mass, inverse_mass, damper_pointers, damper_columns, damper_values, upper, lower,
+                  spring_stiffness, spring_preload, spring_damping, special, point_dofs, point_weights, previous,
+                  current, mean_first, forces, u, v, a, work, scratch, saved, special_dofs)
+    return -1
+
+
 @numba.njit(cache=True, nogil=True, inline='always')
 def _functions(kind, xi, length, shape, slope):
     """An element's shape functions at local coordinate xi in [0, 1] of an element ``length`` (m) long, and
@@ -298,6 +344,31 @@ def element_functions(kind, xi, length, width):
     return shape, slope
 
 
+@numba.njit(cache=True, nogil=True, inline='always')
+def _locate(kind, x, first_dofs, dofs_per_node, reduced_of_full, design, position, dofs, shape, slope):
+    """The wire (see ``interpolate_wire``) at ``position`` (m): its element's reduced DOFs, shape functions
+    and their derivatives along the line written into ``dofs``, ``shape`` and ``slope`` (a fixed DOF, −1 in
+    ``reduced_of_full``, as DOF 0 with weight 0), and returned: whether the position is on the mesh (False
+    off it or NaN, nothing written), the design height (m) and the design slope there (from ``design``, per
+    full DOF, fixed DOFs included)."""
+    if not (x[0] <= position <= x[-1]):
+        return False, 0.0, 0.0
+    element = min(np.searchsorted(x, position, side='right') - 1, x.shape[0] - 2)
+    length = x[element + 1] - x[element]
+    _functions(kind, (position - x[element]) / length, length, shape, slope)
+    height, rise = 0.0, 0.0
+    for w in range(first_dofs.shape[0]):
+        full = first_dofs[w] + dofs_per_node * element
+        height += shape[w] * design[full]
+        rise += slope[w] * design[full]
+        dofs[w] = reduced_of_full[full]
+        if dofs[w] < 0:
+            dofs[w] = 0
+            shape[w] = 0.0
+            slope[w] = 0.0
+    return True, height, rise
+
+
 @numba.njit(cache=True, nogil=True)
 def interpolate_wire(kind, x, first_dofs, dofs_per_node, reduced_of_full, design, positions):
     """The wire's interpolation at ``positions`` (m): for each, the reduced DOFs of its element
@@ -308,25 +379,38 @@ def interpolate_wire(kind, x, first_dofs, dofs_per_node, reduced_of_full, design
     count, width = positions.shape[0], first_dofs.shape[0]
     dofs, shape, slope = np.zeros((count, width), np.int64), np.zeros((count, width)), np.zeros((count, width))
     design_height, design_slope = np.zeros(count), np.zeros(count)
-    last = x.shape[0] - 2
     for j in range(count):
-        if not (x[0] <= positions[j] <= x[-1]):
+        on_mesh, design_height[j], design_slope[j] = _locate(kind, x, first_dofs, dofs_per_node, reduced_of_full,
+                                                             design, positions[j], dofs[j], shape[j], slope[j])
+        if not on_mesh:
             return dofs, shape, slope, design_height, design_slope, j
-        element = min(np.searchsorted(x, positions[j], side='right') - 1, last)
-        length = x[element + 1] - x[element]
-        _functions(kind, (positions[j] - x[element]) / length, length, shape[j], slope[j])
-        height, rise = 0.0, 0.0
-        for w in range(width):
-            full = first_dofs[w] + dofs_per_node * element
-            height += shape[j, w] * design[full]
-            rise += slope[j, w] * design[full]
-            dofs[j, w] = reduced_of_full[full]
-            if dofs[j, w] < 0:
-                dofs[j, w] = 0
-                shape[j, w] = 0.0
-                slope[j, w] = 0.0
-        design_height[j], design_slope[j] = height, rise
     return dofs, shape, slope, design_height, design_slope, -1
+
+
+@numba.njit(cache=True, nogil=True)
+def wire_at(kind, x, first_dofs, dofs_per_node, reduced_of_full, design, positions, u, v, speeds, dofs, shape,
+            slope):
+    """The wire's height (m) at ``positions`` (runs × points, m) and its rate (m/s) as each point moves on
+    at its run's speed (``speeds``, m/s), from the runs' displacements ``u`` (m) and velocities ``v`` (m/s)
+    (runs × DOFs): ``interpolate_wire`` and ``wire_motion`` in one pass (``dofs``, ``shape``, ``slope``: a
+    point's scratch, one weight each). Returns height, rate and the flat index of the first point off the
+    mesh (−1 if none is)."""
+    runs, points = positions.shape
+    height, rate = np.zeros((runs, points)), np.zeros((runs, points))
+    for r in range(runs):
+        for p in range(points):
+            on_mesh, design_height, design_slope = _locate(kind, x, first_dofs, dofs_per_node, reduced_of_full,
+                                                           design, positions[r, p], dofs, shape, slope)
+            if not on_mesh:
+                return height, rate, r * points + p
+            displaced, moving, turned = 0.0, 0.0, 0.0
+            for w in range(dofs.shape[0]):
+                displaced += shape[w] * u[r, dofs[w]]
+                moving += shape[w] * v[r, dofs[w]]
+                turned += slope[w] * u[r, dofs[w]]
+            height[r, p] = design_height + displaced
+            rate[r, p] = moving + speeds[r] * (design_slope + turned)
+    return height, rate, -1
 
 
 @numba.njit(cache=True, nogil=True)

@@ -169,6 +169,5 @@ class PantographDynamics:
         """Advance one exchange step with the contact force ``force`` (N) held (as the scheme needs a held
         force: Stepper.held)."""
         head_force = np.array([self.static_uplift - force])
-        self.stepper.advance_loaded(self._head_dofs, self._head_weights,
-                                    self.stepper.held(self._held, head_force, self.substeps))
+        self.stepper.advance_held(self._head_dofs, self._head_weights, self._held, head_force)
         self._held = head_force

@@ -31,7 +31,8 @@ import scipy.sparse.linalg as spla
 from scipy.linalg import expm
 from numpy.typing import NDArray
 
-from catenary_sim.kernels import HALF_WIDTH, SCHEME_CODES, BandedMatrix, explicit_substeps
+from catenary_sim.kernels import (HALF_WIDTH, SCHEME_CODES, BandedMatrix, explicit_substeps, held_substeps,
+                                  moving_substeps)
 from catenary_sim.linalg import factorise_spd
 
 Array = NDArray[np.float64]
@@ -243,12 +244,24 @@ class Stepper:
             self.advance(load)
             load[dofs.ravel()] = 0.0
 
+    mean_first = False
+    """Whether the first step over which a new force is held takes the mean of it and the one held before
+    (``held``)."""
+
     def held(self, previous: Array, current: Array, steps: int) -> Array:
         """The forces (N; steps × points, or steps × runs × points) to pass for ``steps`` steps over which
         ``current`` is held, after ``previous`` was held up to their start. A step's force stands for
         [t_n, t_n+1] here (held as it is); the leapfrog's for [t_n − Δt/2, t_n + Δt/2], so there the first
-        step takes the mean of both (CentralDifference)."""
-        return np.broadcast_to(np.asarray(current, dtype=float), (steps, *np.shape(current)))
+        step takes the mean of both (``mean_first``, CentralDifference)."""
+        forces = np.repeat(np.asarray(current, dtype=float)[None], steps, axis=0)
+        if self.mean_first:
+            forces[0] = 0.5 * (np.asarray(previous, dtype=float) + forces[0])
+        return forces
+
+    def advance_held(self, point_dofs: IntArray, point_weights: Array, previous: Array, current: Array) -> None:
+        """``advance_loaded`` with the point forces ``current`` (N, one per point) held over all its steps,
+        after ``previous`` was held before them (``held``)."""
+        self.advance_loaded(point_dofs, point_weights, self.held(previous, current, len(point_dofs)))
 
     load_time = 0.5
     """Where in a step (fraction of Δt) a moving load's position is taken: the middle of [t_n, t_n+1]."""
@@ -304,6 +317,7 @@ class ExplicitStepper(Stepper):
         mass = self.system.lumped_mass()
         self._mass = mass
         self._inverse_mass = 1.0 / mass
+        self._points: dict[tuple[tuple[int, ...], int], tuple[IntArray, Array, Array, Array]] = {}
         self._alpha_mass = self.system.alpha * mass
         if self.system.grounded is not None:
             self._alpha_mass = self._alpha_mass + self.system.grounded
@@ -360,6 +374,44 @@ class ExplicitStepper(Stepper):
         explicit_substeps(SCHEME_CODES[self.name], self.dt, *self._kernel_system, point_dofs, point_weights,
                           np.ascontiguousarray(forces, dtype=float), u, v, a, *self._kernel_scratch)
 
+    def advance_held(self, point_dofs: IntArray, point_weights: Array, previous: Array, current: Array) -> None:
+        if not self.compiled:
+            super().advance_held(point_dofs, point_weights, previous, current)
+            return
+        s = self.state
+        row = (1, len(s.u))
+        points = (1, len(current))
+        held_substeps(SCHEME_CODES[self.name], self.dt, *self._kernel_system, point_dofs[:, None],
+                      point_weights[:, None], np.reshape(previous, points), np.reshape(current, points),
+                      self.mean_first, self._point_scratch(point_dofs.shape[:1] + points)[3], s.u.reshape(row),
+                      s.v.reshape(row), s.a.reshape(row), *self._kernel_scratch)
+        s.step += len(point_dofs)
+
+    def advance_moving(self, wire: tuple, positions: Array, travelled: Array, previous: Array, current: Array,
+                       u: Array, v: Array, a: Array) -> int:
+        """Runs of this system (states u, v, a: runs × DOFs, m, m/s, m/s², advanced in place; the stepper's
+        own state only if they are its arrays) advanced by ``len(travelled)`` steps, compiled, under the
+        forces ``current`` (N, runs × points) held after ``previous``, at points on the wire that ``wire``
+        describes (ContactPoints.wire) which move from ``positions`` (m, runs × points) on by ``travelled``
+        (m, steps × runs) in each step: the interpolation, ``held`` and ``advance_runs`` in one call. Returns
+        the flat index (step, run, point) of the first point off the mesh, before anything moved (−1 if
+        none is)."""
+        point_dofs, point_weights, slopes, forces = self._point_scratch(travelled.shape + positions.shape[1:],
+                                                                        len(wire[2]))
+        return moving_substeps(SCHEME_CODES[self.name], self.dt, *self._kernel_system, *wire, positions, travelled,
+                               previous, current, self.mean_first, point_dofs, point_weights, slopes, forces, u, v,
+                               a, *self._kernel_scratch)
+
+    def _point_scratch(self, shape: tuple[int, int, int], width: int = 0) -> tuple[IntArray, Array, Array, Array]:
+        """The compiled calls' point DOFs, weights, slopes (steps × runs × points × ``width`` weights) and
+        forces (steps × runs × points), made once per shape."""
+        scratch = self._points.get((shape, width))
+        if scratch is None:
+            scratch = (np.zeros(shape + (width,), dtype=np.int64), np.zeros(shape + (width,)),
+                       np.zeros(shape + (width,)), np.zeros(shape))
+            self._points[shape, width] = scratch
+        return scratch
+
     def _add_mass_damping(self, v: Array, net: Array) -> None:
         np.multiply(v, self._alpha_mass, out=self._work)
         net += self._work
@@ -381,15 +433,11 @@ class CentralDifference(ExplicitStepper):
     name = 'central-difference'
     load_time = 0.0
     """A step's force stands for [t_n − Δt/2, t_n + Δt/2]: a moving load's position is taken at t_n."""
-
-    def held(self, previous: Array, current: Array, steps: int) -> Array:
-        """A force held from t_k on is, over the first step's [t_k − Δt/2, t_k + Δt/2], half the one held
-        before and half the new one: their mean there makes the impulse exact, so a force held over several
-        steps is integrated to second order (the plain sample would act Δt/2 early: a first-order lead, 0.5 ms
-        at one step per 1 ms exchange, that lowered σ by 1.1 % on PantoCat and the EN case)."""
-        forces = np.repeat(np.asarray(current, dtype=float)[None], steps, axis=0)
-        forces[0] = 0.5 * (np.asarray(previous, dtype=float) + forces[0])
-        return forces
+    mean_first = True
+    """A force held from t_k on is, over the first step's [t_k − Δt/2, t_k + Δt/2], half the one held before
+    and half the new one: their mean there makes the impulse exact, so a force held over several steps is
+    integrated to second order (the plain sample would act Δt/2 early: a first-order lead, 0.5 ms at one
+    step per 1 ms exchange, that lowered σ by 1.1 % on PantoCat and the EN case)."""
 
     def advance(self, force: Array) -> None:
         s, dt = self.state, self.dt
