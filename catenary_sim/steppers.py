@@ -120,9 +120,14 @@ class SecondOrderSystem:
     def highest_frequency(self) -> float:
         """ω_max (rad/s) of the undamped system with its lumped mass.
 
-        Lanczos (ARPACK) to a relative tolerance of 1e-3 on ω²: the top of a catenary's spectrum is
-        clustered and full convergence costs seconds, while the estimate is already within about 1e-4 of
-        ω_max (measured on pantocat: 4397.43 against 4397.66 rad/s) and is used with a margin.
+        Lanczos (ARPACK) to a relative tolerance of 1e-3 on ω², from a start vector of alternating signs:
+        the top of a catenary's spectrum is clustered (full convergence takes minutes on PantoCat's 35 200
+        DOFs) and its modes are of that shape, neighbouring DOFs moving against each other. From there 20
+        Lanczos vectors find ω_max within 6e-5 of a run to 1e-6 on the shipped cases and their windows (PantoCat
+        on 0.125 m: 16 882.675 rad/s, as the run to 1e-6; on 0.25 m 4 397.656, as it), in 0.03–0.6 s where
+        ARPACK's own random start took 0.05–6.3 s on a loaded machine and stopped lower (16 881.84,
+        4 397.46). The start is also the same every time, so the set-up costs the same every run. The
+        estimate is used with a margin (dynamics.STABILITY_MARGIN).
         """
         if self.size == 0:
             return 0.0
@@ -130,7 +135,9 @@ class SecondOrderSystem:
         scaled = (scale @ self.stiffness @ scale).tocsr()
         if self.size < 200:
             return math.sqrt(max(np.linalg.eigvalsh(scaled.toarray()).max(), 0.0))
-        largest = spla.eigsh(scaled, k=1, which='LA', return_eigenvectors=False, tol=1e-3, ncv=40)[0]
+        alternating = np.where(np.arange(self.size) % 2 == 0, 1.0, -1.0)
+        largest = spla.eigsh(scaled, k=1, which='LA', return_eigenvectors=False, tol=1e-3, ncv=20,
+                             v0=alternating)[0]
         return math.sqrt(max(float(largest), 0.0))
 
 

@@ -118,6 +118,23 @@ def test_stable_limit_matches_the_oscillator_formula():
     assert stable_step(system, 'euler') == 0.0
 
 
+@pytest.mark.parametrize('name', ['pantocat', 'en50318_2002_like'])
+def test_highest_frequency_is_the_top_of_the_spectrum_and_the_same_every_time(scenarios, name):
+    # Two spans of beams on 0.5 m (over 200 DOFs, so Lanczos runs, not the dense solver) against the dense
+    # eigenvalues of M^-1/2 K M^-1/2. A Ritz value lies inside the spectrum, so the estimate is at most
+    # ω_max; ARPACK's tolerance of 1e-3 on ω² allows 5e-4 below it, and 1e-4 is asserted: 6e-5 was the worst
+    # seen on the shipped cases. Its start vector is fixed, so a second system of the same model gives the
+    # same number to the bit.
+    model = build_model(with_spans(on_mesh(scenarios[name], '0.5 m'), 2))
+    system = SecondOrderSystem(model.mass, model.stiffness)
+    assert system.size > 200
+    scale = sp.diags(1.0 / np.sqrt(system.lumped_mass()))
+    exact = np.sqrt(np.linalg.eigvalsh((scale @ system.stiffness @ scale).toarray()).max())
+    estimate = system.highest_frequency
+    assert 0.0 <= (exact - estimate) / exact <= 1e-4
+    assert SecondOrderSystem(model.mass, model.stiffness).highest_frequency == estimate
+
+
 def test_unknown_stepper_is_refused(released_catenary):
     with pytest.raises(StepError, match="stepper: got 'rk4'; expected one of central-difference, euler"):
         make_stepper('rk4', released_catenary[0], 1e-3)
