@@ -28,7 +28,7 @@ setup(
         'PyYAML>=6.0,<7',
         'matplotlib>=3.7,<4',
         'rosbags>=0.11,<0.12',
-        'cyclonedds>=0.10.5,<12',
+        'cyclonedds>=11.0,<12',       # the DDS transport writes and takes CDR through its C layer (transport.dds)
         'mcap>=1.1,<2',
         'numba>=0.58,<0.70',          # the compiled catenary sub-steps (catenary_sim.kernels)
         'dask[distributed]>=2024.8,<2027',  # catenary-sim sweep: local or remote clusters of runs

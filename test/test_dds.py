@@ -22,7 +22,7 @@ from catenary_sim.transport.dds import DdsTransport, dds_topic, dds_type_name
 
 NODES = [sys.executable, '-m', 'catenary_sim.nodes']
 BASE = dds_domain(0)
-"""DDS domain ids of these tests: BASE + 0 … 11 (conftest.dds_domain)."""
+"""DDS domain ids of these tests: BASE + 0 … 12 (conftest.dds_domain)."""
 
 
 TRANSPORTS = ['dds', pytest.param('ros', marks=pytest.mark.ros)]
@@ -39,20 +39,55 @@ def _example(msgtype: str):
         m.LOCKSTEP_STATUS: dict(header=header, step=7, pantographs=2, stale=1, early=2, duplicate=3,
                                 wall_time=1.5, real_time_factor=0.9),
         m.CLOCK: dict(clock=m.stamp(1_234_567_890)),
+        m.SAFE_HOLD: dict(header=header, step=7, source='pantograph_0', cause='limit', reason='controller silent'),
     }[msgtype]
     return m.message_class(msgtype)(**values)
 
 
-@pytest.mark.parametrize('msgtype', [m.UPLIFT, m.CONTACT_FORCE, m.CATENARY_STATE, m.LOCKSTEP_STATUS, m.CLOCK])
-def test_dds_bytes_equal_the_ros_cdr_serialisation(msgtype):
-    # What the DDS writer sends (XCDR1 header included) is byte for byte rosbags' CDR of the same message,
-    # so a ROS 2 subscriber decodes it; and it decodes back to the same message.
-    types = DdsTransport.types_only()
+@pytest.mark.parametrize('msgtype', [m.UPLIFT, m.CONTACT_FORCE, m.CATENARY_STATE, m.LOCKSTEP_STATUS, m.CLOCK,
+                                     m.SAFE_HOLD])
+def test_dds_bytes_are_the_ros_cdr_that_cyclone_types_read(msgtype):
+    # The transport sends rosbags' CDR of a message (XCDR1 header included), which a ROS 2 subscriber decodes,
+    # padded to 4 bytes as Cyclone pads its own. An application typed by the IDL (cyclonedds' own serialisation)
+    # decodes those bytes and serialises the same back, and rosbags reads Cyclone's bytes as the same message.
     message = _example(msgtype)
-    sample = types.to_dds(message, msgtype)
-    assert sample.serialize() == m.typestore().serialize_cdr(message, msgtype)
-    assert m.typestore().serialize_cdr(types.from_dds(sample, msgtype), msgtype) == \
-        m.typestore().serialize_cdr(message, msgtype)
+    cdr = bytes(m.typestore().serialize_cdr(message, msgtype))
+    padded = cdr + bytes(-len(cdr) % 4)
+    sample = DdsTransport.types_only().idl_class(msgtype).deserialize(padded)
+    assert sample.serialize().ljust(len(padded), b'\0') == padded
+    store = m.typestore()
+    assert bytes(store.serialize_cdr(store.deserialize_cdr(sample.serialize(), msgtype), msgtype)) == cdr
+
+
+def test_an_idl_typed_cyclone_application_talks_with_the_transport():
+    # Live, both ways on loopback: a plain cyclonedds reader and writer of the IDL type (what a non-ROS DDS
+    # application uses) against the transport's rosbags CDR.
+    from cyclonedds.pub import DataWriter
+    from cyclonedds.sub import DataReader
+    from cyclonedds.topic import Topic
+    node = DdsTransport(domain_id=BASE + 12)
+    other = DdsTransport(domain_id=BASE + 12)
+    received = []
+    node.subscribe('/pantograph_0/contact_force', m.CONTACT_FORCE, received.append)
+    publish = node.publisher('/pantograph_0/uplift', m.UPLIFT)
+    idl = other.types.idl_class
+    reader = DataReader(other.participant, Topic(other.participant, 'rt/pantograph_0/uplift', idl(m.UPLIFT),
+                                                 qos=other._qos(m.UPLIFT)), qos=other._qos(m.UPLIFT))
+    writer = DataWriter(other.participant, Topic(other.participant, 'rt/pantograph_0/contact_force',
+                                                 idl(m.CONTACT_FORCE), qos=other._qos(m.CONTACT_FORCE)),
+                        qos=other._qos(m.CONTACT_FORCE))
+    node.wait_for(lambda: node.matched('/pantograph_0/uplift') > 0 and node.readers_matched() == [1], 10,
+                  'the IDL-typed endpoints matched')
+    publish(_example(m.UPLIFT))
+    answer = _example(m.CONTACT_FORCE)
+    cdr = bytes(m.typestore().serialize_cdr(answer, m.CONTACT_FORCE))
+    writer.write(idl(m.CONTACT_FORCE).deserialize(cdr + bytes(-len(cdr) % 4)))
+    deadline, samples = time.monotonic() + 10, []
+    while (not samples or not received) and time.monotonic() < deadline:
+        samples += reader.take()
+        node.spin_once(timeout=0.05)
+    assert m.typestore().deserialize_cdr(samples[0].serialize(), m.UPLIFT) == _example(m.UPLIFT)
+    assert received == [answer]
 
 
 def test_ros_naming_conventions():
@@ -153,7 +188,7 @@ def test_nodes_announce_themselves_for_ros_tools():
     while not samples and time.monotonic() < deadline:
         samples = reader.take()
         time.sleep(0.05)
-    info = listener.types.from_dds(samples[0], DISCOVERY)
+    info = m.typestore().deserialize_cdr(samples[0].serialize(), DISCOVERY)
     entities = info.node_entities_info_seq[0]
     assert (entities.node_namespace, entities.node_name) == ('/pantograph_0', 'pantograph_node')
     assert len(entities.reader_gid_seq) == 1 and len(entities.writer_gid_seq) == 1

@@ -3,6 +3,11 @@
 - Topic ``/a/b`` is the DDS topic ``rt/a/b``; type ``pkg/msg/Name`` is the DDS type ``pkg::msg::dds_::Name_``,
   a plain final struct built from the same rosbags type definitions as everything else, so its data is
   plain CDR (XCDR1), byte for byte what rosbags (and a ROS 2 node) serialises.
+- The data is serialised and read by rosbags (``serialize_cdr`` / ``deserialize_cdr``) and handed to
+  Cyclone's C layer as bytes (``ddspy_write`` / ``ddspy_take``, what DataWriter.write and DataReader.take
+  call after cyclonedds' own serialisation): that serialisation is pure Python, about 10 times rosbags' cost
+  per message (bench/bench_dds.py), and the bytes are the same but for the padding to 4 bytes that Cyclone
+  adds and rosbags reads past (tested). The IDL types still describe each topic to Cyclone.
 - Every endpoint carries USER_DATA ``typehash=RIHS01_<hash>;`` (the hash rosbags computes), as rmw_cyclonedds
   does, so ROS 2 processes match it without warnings.
 - QoS as rclpy's default: reliable, volatile, keep last ``DEPTH``; a lossless endpoint (the player's) is
@@ -20,7 +25,8 @@ import time
 from typing import Any
 
 import numpy as np
-from cyclonedds.core import Policy, Qos, ReadCondition, SampleState, ViewState, InstanceState, WaitSet
+from cyclonedds._clayer import ddspy_take, ddspy_write
+from cyclonedds.core import DDSException, Policy, Qos, ReadCondition, SampleState, ViewState, InstanceState, WaitSet
 from cyclonedds.domain import Domain, DomainParticipant
 from cyclonedds.idl import IdlStruct, make_idl_struct
 from cyclonedds.idl import types as idl
@@ -63,7 +69,8 @@ def localhost_config() -> str:
 
 
 class DdsTypes:
-    """IdlStruct classes, built once per ROS type from the rosbags type definitions, and conversions."""
+    """IdlStruct classes, built once per ROS type from the rosbags type definitions: what Cyclone knows of
+    each topic's type (its data is rosbags' CDR, ``write_cdr`` and ``take_cdr``)."""
 
     def __init__(self) -> None:
         self._classes: dict[str, type[IdlStruct]] = {}
@@ -88,45 +95,24 @@ class DdsTypes:
             return idl.array[element, size]
         return idl.sequence[element, size] if size else idl.sequence[element]
 
-    def to_dds(self, message: Any, msgtype: str) -> IdlStruct:
-        """A rosbags message as the DDS sample of its type."""
-        cls = self.idl_class(msgtype)
-        _, definition = m.typestore().fielddefs[msgtype]
-        values = {}
-        for name, (kind, detail) in definition:
-            value = getattr(message, name)
-            if kind == Nodetype.NAME:
-                value = self.to_dds(value, detail)
-            elif kind in (Nodetype.ARRAY, Nodetype.SEQUENCE):
-                inner_kind, inner = detail[0]
-                value = [self.to_dds(v, inner) for v in value] if inner_kind == Nodetype.NAME else \
-                    np.asarray(value).tolist()
-            values[name] = value
-        return cls(**values)
 
-    def from_dds(self, sample: IdlStruct, msgtype: str) -> Any:
-        """A DDS sample as the rosbags message of its type (arrays of numbers as numpy arrays)."""
-        _, definition = m.typestore().fielddefs[msgtype]
-        values = {}
-        for name, (kind, detail) in definition:
-            value = getattr(sample, name)
-            if kind == Nodetype.NAME:
-                value = self.from_dds(value, detail)
-            elif kind in (Nodetype.ARRAY, Nodetype.SEQUENCE):
-                inner_kind, inner = detail[0]
-                if inner_kind == Nodetype.NAME:
-                    value = [self.from_dds(v, inner) for v in value]
-                elif isinstance(value, (bytes, bytearray)):          # arrays of bytes arrive as bytes
-                    value = np.frombuffer(value, dtype=np.uint8).copy()
-                else:
-                    value = np.asarray(value, dtype=_numpy_type(inner[0]))
-            values[name] = value
-        return m.message_class(msgtype)(**values)
+def write_cdr(writer: DataWriter, message: Any, msgtype: str) -> None:
+    """Publish a rosbags message on a Cyclone writer of its type, serialised by rosbags (padded to 4 bytes,
+    as DataWriter.write pads its own)."""
+    data = bytes(m.typestore().serialize_cdr(message, msgtype))
+    status = ddspy_write(writer._ref, data + bytes(-len(data) % 4))
+    if status < 0:
+        raise DDSException(status, f'Occurred while writing {msgtype}')
 
 
-def _numpy_type(base: str) -> str:
-    """numpy dtype of a ROS 2 base type in an array (char, byte and octet are unsigned bytes)."""
-    return {'char': 'uint8', 'byte': 'uint8', 'octet': 'uint8'}.get(base, base)
+def take_cdr(reader: DataReader, msgtype: str, count: int) -> list[tuple[Any, Any]]:
+    """Up to ``count`` samples a Cyclone reader holds, taken, each as (rosbags message, SampleInfo); the
+    instance-state notices (a writer went away) are left out."""
+    taken = ddspy_take(reader._ref, SampleState.Any | ViewState.Any | InstanceState.Any, count)
+    if isinstance(taken, int):
+        raise DDSException(taken, f'Occurred while taking {msgtype}')
+    store = m.typestore()
+    return [(store.deserialize_cdr(data, msgtype), info) for data, info in taken if info.valid_data]
 
 
 class DdsTransport:
@@ -174,7 +160,7 @@ class DdsTransport:
     def publisher(self, topic: str, msgtype: str, lossless: bool = False) -> Publish:
         writer = DataWriter(self.participant, self._topic(topic, msgtype), qos=self._qos(msgtype, lossless))
         self._writers[topic] = writer
-        return lambda message: writer.write(self.types.to_dds(message, msgtype))
+        return lambda message: write_cdr(writer, message, msgtype)
 
     def subscribe(self, topic: str, msgtype: str, callback: Callback, lossless: bool = False) -> None:
         reader = DataReader(self.participant, self._topic(topic, msgtype), qos=self._qos(msgtype, lossless))
@@ -194,11 +180,8 @@ class DdsTransport:
         delivered = 0
         self._waitset.wait(duration(seconds=timeout))
         for reader, msgtype, callback in self._readers:
-            data_class = self.types.idl_class(msgtype)
-            for sample in reader.take(N=max(1, max_messages - delivered)):
-                if not isinstance(sample, data_class):   # an instance-state notice (a writer went away)
-                    continue
-                callback(self.types.from_dds(sample, msgtype))
+            for message, _ in take_cdr(reader, msgtype, max(1, max_messages - delivered)):
+                callback(message)
                 delivered += 1
         return delivered
 
@@ -224,7 +207,7 @@ class DdsTransport:
             reader_gid_seq=[gid(reader) for reader, _, _ in self._readers],
             writer_gid_seq=[gid(writer) for writer in self._writers.values()])
         info = m.message_class(DISCOVERY)(gid=gid(self.participant), node_entities_info_seq=[node])
-        self._discovery.write(self.types.to_dds(info, DISCOVERY))
+        write_cdr(self._discovery, info, DISCOVERY)
 
     def flush(self, timeout: float = 1.0) -> bool:
         """Wait until what was published has been acknowledged by every matched reader (reliable QoS), before
