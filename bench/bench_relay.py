@@ -1,7 +1,9 @@
 """Benchmark: the HIL relay's round trip through the rig UDP protocol to an emulated rig (loopback), Δtₓ = 1 ms.
 
 1. protocol alone: a relay link sends commands to a rig-emulator process and waits for each measurement
-   (the rig steps the scenario's pantograph): round trips per second, round-trip p50 / p99 / max;
+   (the rig steps the scenario's pantograph): round trips per second, round-trip p50 / p99 / max, without and
+   with HMAC-SHA256 authentication (--key-file on both ends; the two interleaved in blocks, so that the
+   machine's load drifts alike for both), and the HMAC's own cost per round trip (two tags made, two checked);
 2. whole runs in one process (catenary + relay) against a rig-emulator process: exchanges per second
    offline, deadline misses when paced at 1 kHz, the relay's round trip and the catenary's loop latency
    (uplift out → force in) from summary.json;
@@ -12,7 +14,9 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import secrets
 import socket
 import subprocess
 import sys
@@ -22,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from catenary_sim.hil import protocol as p
 from catenary_sim.hil.links import UdpControllerLink
 
 CLI = [sys.executable, '-m', 'catenary_sim']
@@ -34,18 +39,20 @@ def free_port() -> int:
         return probe.getsockname()[1]
 
 
-def start_rig(port: int, scenario: str) -> subprocess.Popen:
-    rig = subprocess.Popen(NODES + ['rig', '--scenario', scenario, '--listen', f'127.0.0.1:{port}'],
+def start_rig(port: int, scenario: str, key_file: Path | None = None) -> subprocess.Popen:
+    keyed = [] if key_file is None else ['--key-file', str(key_file)]
+    rig = subprocess.Popen(NODES + ['rig', '--scenario', scenario, '--listen', f'127.0.0.1:{port}', *keyed],
                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     rig.stdout.readline()           # "listening on ..." once it is bound
     return rig
 
 
-def protocol_round_trips(count: int) -> tuple[float, np.ndarray]:
-    """Round trips per second and each round trip (s), through the protocol alone."""
+def protocol_round_trips(count: int, key_file: Path | None = None) -> tuple[float, np.ndarray]:
+    """Round trips per second and each round trip (s), through the protocol alone (authenticated with the key
+    in ``key_file`` if one is given)."""
     port = free_port()
-    rig = start_rig(port, 'pantocat')
-    link = UdpControllerLink(('127.0.0.1', port))
+    rig = start_rig(port, 'pantocat', key_file)
+    link = UdpControllerLink(('127.0.0.1', port), 1_000_000, key=None if key_file is None else p.load_key(key_file))
     answered: list[int] = []
     link.on_measurement = lambda step, measurement: answered.append(step)
     trips = np.empty(count)
@@ -61,6 +68,36 @@ def protocol_round_trips(count: int) -> tuple[float, np.ndarray]:
     rig.wait(timeout=10)
     link.close()
     return rate, trips
+
+
+def hmac_cost(count: int) -> float:
+    """s of HMAC-SHA256 per round trip: a command's and a measurement's tag made and checked (encode and
+    decode with a key, less without)."""
+    key = bytes(range(32))
+    header = p.Header(p.COMMAND, 1, 2, 3, 4, 5)
+    command, measurement = p.Command(0.01, 0.1), p.Measurement(150.0, 0.01, 0.01, 0.1, 7, 1)
+
+    def trip(key: bytes | None) -> float:
+        started = time.perf_counter()
+        for _ in range(count):
+            p.decode(p.encode(header, command, key), key)
+            p.decode(p.encode(dataclasses.replace(header, kind=p.MEASUREMENT), measurement, key), key)
+        return (time.perf_counter() - started) / count
+
+    return min(trip(key) for _ in range(3)) - min(trip(None) for _ in range(3))
+
+
+def authenticated_comparison(count: int, blocks: int) -> dict[str, np.ndarray]:
+    """Each round trip (s) without and with authentication, ``blocks`` alternating blocks of ``count`` each."""
+    trips: dict[str, list[np.ndarray]] = {'plain': [], 'HMAC-SHA256': []}
+    with tempfile.TemporaryDirectory() as folder:
+        key_file = Path(folder) / 'key'
+        key_file.write_text(secrets.token_hex(32))
+        key_file.chmod(0o600)
+        for _ in range(blocks):
+            trips['plain'].append(protocol_round_trips(count)[1])
+            trips['HMAC-SHA256'].append(protocol_round_trips(count, key_file)[1])
+    return {name: np.concatenate(parts) for name, parts in trips.items()}
 
 
 def in_process_run(scenario: str, real_time: bool) -> dict:
@@ -109,6 +146,11 @@ def main() -> None:
     print(f'protocol alone, {count} round trips: {rate:.0f} per second; round trip p50 '
           f'{np.percentile(trips, 50) * 1e3:.3f} ms, p99 {np.percentile(trips, 99) * 1e3:.3f} ms, '
           f'max {trips.max() * 1e3:.3f} ms')
+    print(f'HMAC-SHA256 itself: {hmac_cost(20_000) * 1e6:.1f} µs per round trip (2 tags made, 2 checked)')
+    compared = authenticated_comparison(count // 5, 5)
+    for name, trips in compared.items():
+        print(f'protocol alone, {name}, {len(trips)} round trips in 5 alternating blocks: p50 '
+              f'{np.percentile(trips, 50) * 1e3:.3f} ms, p99 {np.percentile(trips, 99) * 1e3:.3f} ms')
     print(f"{'run (relay over UDP to a rig-emulator process)':<44}{'steps':>7}{'exch/s':>10}{'misses':>8}"
           f"{'rt p50':>9}{'rt p99':>9}{'rt max':>9}{'loop p50':>9}{'loop p99':>9}   [ms]")
     scenarios = ('seed_tgv',) if args.quick else ('seed_tgv', 'pantocat')

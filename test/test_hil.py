@@ -19,6 +19,7 @@ import zlib
 import numpy as np
 import pytest
 from conftest import dds_domain
+from udp_peers import StandInRig
 
 from catenary_sim import messages as m
 from catenary_sim.hil import protocol as p
@@ -49,20 +50,22 @@ def _short(scenario, **overrides):
 # --- the protocol -------------------------------------------------------------------------------------------
 
 def test_datagrams_have_the_documented_sizes_and_round_trip():
-    assert p.SIZES == {p.COMMAND: 56, p.MEASUREMENT: 88, p.HOLD: 184}
-    header = p.Header(p.MEASUREMENT, 7, 123456789012, 123456789012 * 1_000_000, 42)
+    assert p.SIZES == {p.COMMAND: 68, p.MEASUREMENT: 100, p.HOLD: 196, p.HELLO: 60, p.ACCEPT: 52, p.REJECT: 180}
+    header = p.Header(p.MEASUREMENT, 2**64 - 1, 7, 123456789012, 123456789012 * 1_000_000, 42)
     for payload in (p.Command(-0.0123, 0.5), p.Measurement(169.25, -0.01, 0.02, -0.3, 99, p.IN_CONTACT),
-                    p.Hold(0.031, 1, 'contact force 700 N beyond the limit 600 N')):
+                    p.Hold(0.031, 1, 'contact force 700 N beyond the limit 600 N'), p.Hello(1_000_000), p.Accept(),
+                    p.Reject('busy')):
         header = dataclasses.replace(header, kind=p.kind_of(payload))
-        data = p.encode(header, payload)
-        assert len(data) == p.SIZES[header.kind]
-        assert p.decode(data) == (header, payload)
+        for key in (None, b'k' * 32):
+            data = p.encode(header, payload, key)
+            assert len(data) == p.SIZES[header.kind] + (0 if key is None else p.TAG_BYTES)
+            assert p.decode(data, key) == (header, payload)
 
 
 def _corrupt_cases() -> dict[str, bytes]:
-    good = p.encode(p.Header(p.MEASUREMENT, 0, 0, 0, 0), p.Measurement(100.0, 0.0))
+    good = p.encode(p.Header(p.MEASUREMENT, 0, 0, 0, 0, 0), p.Measurement(100.0, 0.0))
     other_version = bytearray(good)
-    struct.pack_into('!H', other_version, 4, 2)
+    struct.pack_into('!H', other_version, 4, 3)
     other_version[-4:] = struct.pack('!I', zlib.crc32(bytes(other_version[:-4])))
     flipped = bytearray(good)
     flipped[40] ^= 0xFF
@@ -80,10 +83,9 @@ def test_invalid_datagrams_are_rejected_with_their_category(category):
 def test_the_relay_applies_only_the_measurement_of_the_current_step_over_udp():
     # A stand-in rig socket sends the relay one valid answer among every kind of bad datagram: each bad one
     # is counted under its reason, none reaches the catenary, the valid one does, once.
-    rig = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    rig.bind(('127.0.0.1', 0))
+    rig = StandInRig()
     transport = InProcessTransport()
-    link = UdpControllerLink(rig.getsockname())
+    link = UdpControllerLink(rig.address, 1_000_000)
     relay = RelayNode(0, link, transport, timeout=10.0)
     forces = []
     transport.subscribe(contact_force_topic(0), m.CONTACT_FORCE, forces.append)
@@ -92,35 +94,39 @@ def test_the_relay_applies_only_the_measurement_of_the_current_step_over_udp():
         publish_uplift(m.message_class(m.UPLIFT)(header=m.header(step * 1_000_000, 'catenary'), step=step,
                                                  position=10.0, height=0.001, velocity=0.0))
         transport.spin_once()
-        _, sender = rig.recvfrom(100)
-        rig.sendto(p.encode(p.Header(p.MEASUREMENT, step, step, step * 1_000_000, 0), p.Measurement(50.0, 0.0)),
-                   sender)
+        if step == 0:
+            rig.accept()
+            relay.service(0.5)                          # the accept in: the command goes
+        assert isinstance(rig.receive()[1], p.Command)
+        rig.measure(step, 50.0)
         relay.service(1.0)
         transport.spin_once()
     publish_uplift(m.message_class(m.UPLIFT)(header=m.header(2_000_000, 'catenary'), step=2, position=10.0,
                                              height=0.001, velocity=0.0))
     transport.spin_once()
-    _, sender = rig.recvfrom(100)
+    rig.receive()
 
     def answer(sequence: int, step: int, force: float) -> bytes:
-        return p.encode(p.Header(p.MEASUREMENT, sequence, step, step * 1_000_000, 0), p.Measurement(force, 0.0))
+        return rig.datagram(p.Measurement(force, 0.0), step, sequence=sequence)
 
-    bad = [*_corrupt_cases().values(),
+    bad = [*(data for category, data in _corrupt_cases().items() if category != 'version'),  # (version: a refusal)
            answer(0, 2, 666.0),                         # sequence older than the last: out of order
-           answer(1, 2, 666.0),                         # the last sequence again: duplicate
+           answer(2, 2, 666.0),                         # the last sequence again: duplicate
            answer(5, 1, 666.0),                         # answers step 1 (stale)
            answer(6, 3, 666.0),                         # answers step 3 (early)
            answer(7, 2, math.nan),                      # no force: malformed
-           p.encode(p.Header(p.COMMAND, 8, 2, 2_000_000, 0), p.Command(0.0, 0.0))]   # not a measurement
+           rig.datagram(p.Command(0.0, 0.0), 2, sequence=8),              # not a measurement
+           answer(9 + p.SEQUENCE_WINDOW, 2, 666.0),     # implausibly far ahead
+           rig.datagram(p.Measurement(666.0, 0.0), 2, sequence=9, session=rig.session + 1)]   # another session
     for data in bad:
-        rig.sendto(data, sender)
-    rig.sendto(answer(9, 2, 75.0), sender)
+        rig.socket.sendto(data, rig.peer)
+    rig.socket.sendto(answer(9, 2, 75.0), rig.peer)
     deadline = time.monotonic() + 5
     while relay.awaiting and time.monotonic() < deadline:
         relay.service(0.05)
     transport.spin_once()
-    assert link.counts == {'truncated': 1, 'malformed': 2, 'version': 1, 'checksum': 1, 'duplicate': 1,
-                           'out_of_order': 1, 'unexpected': 1}
+    assert link.counts == {'truncated': 1, 'malformed': 2, 'version': 0, 'checksum': 1, 'auth': 0, 'duplicate': 1,
+                           'out_of_order': 1, 'sequence_jump': 1, 'foreign_session': 1, 'unexpected': 1}
     assert relay.counts['stale_measurement'] == 1 and relay.counts['early_measurement'] == 1
     assert [(f.step, f.force) for f in forces] == [(0, 50.0), (1, 50.0), (2, 75.0)]
     link.close()
@@ -197,7 +203,7 @@ def test_load_cell_noise_is_seeded_and_has_its_standard_deviation(scenarios):
 
 def _serve_udp_rig(scenario, settings, rig_settings, responder_class=RigResponder):
     rig = EmulatedRig(make_pantographs(scenario, settings)[0], rig_settings, settings.exchange_step)
-    server = UdpRigServer(responder_class(rig), ('127.0.0.1', 0))
+    server = UdpRigServer(lambda: responder_class(rig), ('127.0.0.1', 0))
     thread = threading.Thread(target=server.serve, kwargs={'idle_timeout': 30.0}, daemon=True)
     thread.start()
     return server, thread
@@ -514,10 +520,9 @@ def test_a_busy_port_is_refused_in_a_line(capsys):
 def test_the_relay_checks_the_commands_it_sends(scenarios):
     # a compensated command is not the wire the catenary checks: the relay checks it against the limits
     scenario = scenarios['seed_tgv']
-    rig = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    rig.bind(('127.0.0.1', 0))
+    rig = StandInRig()
     transport = InProcessTransport()
-    link = UdpControllerLink(rig.getsockname())
+    link = UdpControllerLink(rig.address, 1_000_000)
     relay = RelayNode(0, link, transport, 1.0, DelayCompensator(0.005, DT, None), limits=scenario.safety)
     requests = []
     transport.subscribe('/pantograph_0/safe_hold', m.SAFE_HOLD, requests.append)
@@ -527,11 +532,13 @@ def test_the_relay_checks_the_commands_it_sends(scenarios):
                                                  position=10.0, height=height, velocity=rate))   # 5 ms on: 170 mm
         transport.spin_once()
         if step == 0:
-            _, sender = rig.recvfrom(100)
-            rig.sendto(p.encode(p.Header(p.MEASUREMENT, 0, 0, 0, 0), p.Measurement(50.0, 0.140)), sender)
+            rig.accept()
+            relay.service(0.5)
+            rig.receive()
+            rig.measure(0, 50.0, 0.140)
             relay.service(1.0)
     transport.spin_once()
-    header, hold = p.decode(rig.recv(200))
+    header, hold = rig.receive()
     assert isinstance(hold, p.Hold) and hold.code == p.HOLD_REASONS['limit'] and hold.position == 0.140
     assert requests[0].cause == 'limit' and 'commanded position 170.0 mm beyond the limit 150 mm' in requests[0].reason
     link.close()

@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from catenary_sim.cli.types import positive
+from catenary_sim.hil.protocol import load_key
 from catenary_sim.hil.links import DEFAULT_RIG_PORT, LOOPBACK, controller_topics, parse_address
 from catenary_sim.nodes.relay import DEFAULT_TOPICS, INTERFACES, RelaySettings, relay_problems
 from catenary_sim.rig import RigSettings, check_rig_settings
@@ -34,6 +35,7 @@ def add_relay_options(parser: argparse.ArgumentParser) -> None:
     group.add_argument('--bind', default=LOOPBACK, metavar='HOST',
                        help=f'udp: the local address the relay sends from (default {LOOPBACK}: loopback only; '
                             'a rig PC on a network needs the address of this machine on that network)')
+    add_key_option(group, 'the rig')
     add_topic_options(group, 'it publishes', 'the controller publishes', 'it publishes')
     group.add_argument('--controller-timeout', type=float, default=DEFAULT_CONTROLLER_TIMEOUT, metavar='S',
                        help=f'a command unanswered this long stops the run with a safe hold (default '
@@ -44,6 +46,14 @@ def add_relay_options(parser: argparse.ArgumentParser) -> None:
                        help='with --compensate-delay: prediction only')
     group.add_argument('--rig-contact-stiffness', type=float, metavar='N_PER_M',
                        help="the rig's contact stiffness for the force correction (default: the scenario's)")
+
+
+def add_key_option(parser: Any, peer: str) -> None:
+    """--key-file: the key shared with ``peer`` that authenticates every datagram."""
+    parser.add_argument('--key-file', metavar='PATH',
+                        help=f'udp: authenticate every datagram with HMAC-SHA256 and the key shared with {peer} in '
+                             'this file (16 to 4096 bytes, readable by its owner only; e.g. openssl rand -hex 32 > '
+                             'PATH; chmod 600 PATH); a rig on a lab network needs one (default: none, loopback)')
 
 
 def add_topic_options(parser: Any, command: str, measurement: str, hold: str) -> None:
@@ -65,7 +75,7 @@ def relay_from_args(args: argparse.Namespace) -> RelaySettings | None:
         return None
     settings = RelaySettings(args.relay, address(args.rig, '--rig'), args.command_topic, args.measurement_topic,
                              args.hold_topic, args.controller_timeout, args.compensate_delay,
-                             not args.no_force_correction, args.rig_contact_stiffness, args.bind)
+                             not args.no_force_correction, args.rig_contact_stiffness, args.bind, args.key_file)
     problems = relay_problems(settings)
     if problems:
         raise RunError('; '.join(problems))
@@ -93,7 +103,12 @@ def relay_arguments(args: argparse.Namespace) -> list[str]:
         flags.append('--no-force-correction')
     if args.rig_contact_stiffness is not None:
         flags += ['--rig-contact-stiffness', repr(args.rig_contact_stiffness)]
-    return flags
+    return flags + key_arguments(args)
+
+
+def key_arguments(args: argparse.Namespace) -> list[str]:
+    """--key-file again, for a node or rig-emulator process."""
+    return [] if args.key_file is None else ['--key-file', args.key_file]
 
 
 RIG_GROUP = 'emulated rig (SI units)'
@@ -194,6 +209,10 @@ def fill_rig_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--listen', default=f'{LOOPBACK}:{DEFAULT_RIG_PORT}', metavar='HOST:PORT',
                         help=f'udp: where to listen for pantograph 0 (default {LOOPBACK}:{DEFAULT_RIG_PORT}; port 0: '
                              'any free port, printed)')
+    add_key_option(parser, 'the relay')
+    parser.add_argument('--sessions', type=int, default=1, metavar='N',
+                        help='udp: serve N runs (sessions) one after the other, each until its hold (default 1; 0: '
+                             'any number, until --idle-timeout or Ctrl-C)')
     add_topic_options(parser, 'the relay publishes', 'it publishes', 'the relay publishes')
     parser.add_argument('--idle-timeout', type=positive('s'), default=DEFAULT_IDLE_TIMEOUT, metavar='S',
                         help=f'give up when no command comes for this long (default {DEFAULT_IDLE_TIMEOUT:g} s)')
@@ -228,22 +247,38 @@ def _serve_rig(args: argparse.Namespace, stop: threading.Event | None, transport
     scenario = scenario_from_args(args.scenario, args)
     settings = settings_from_args(scenario, args)
     rig_settings = rig_from_args(args, settings.exchange_step)
-    pantograph = make_pantographs(scenario, settings)[0]
-    responder = RigResponder(EmulatedRig(pantograph, rig_settings, settings.exchange_step))
+    def new_responder() -> RigResponder:
+        """The rig of a run: the scenario's pantograph at rest behind the actuator."""
+        pantograph = make_pantographs(scenario, settings)[0]
+        return RigResponder(EmulatedRig(pantograph, rig_settings, settings.exchange_step))
+
     label = f'rig-emulator {args.index}'
+    if args.interface != 'udp' and (args.key_file is not None or args.sessions != 1):
+        raise RunError('--key-file, --sessions: only the udp interface has sessions and authentication')
     if args.interface == 'udp':
         host, port = address(args.listen, '--listen')
+        if args.sessions < 0:
+            raise RunError(f'--sessions: got {args.sessions}; expected ≥ 0 (0: any number)')
         try:
-            server = UdpRigServer(responder, (host, port + args.index if port else 0))
+            key = None if args.key_file is None else load_key(args.key_file)
+        except ValueError as problem:
+            raise RunError(f'--key-file: {problem}') from None
+
+        def refused(relay: tuple[str, int], reason: str) -> None:
+            print(f'{label}: refused the relay at {relay[0]}:{relay[1]}: {reason}', file=sys.stderr, flush=True)
+
+        try:
+            server = UdpRigServer(new_responder, (host, port + args.index if port else 0), key, refused)
         except OSError as error:
             raise RunError(f'--listen: {error}') from None
         print(f'{label}: listening on udp {server.address[0]}:{server.address[1]}', flush=True)
         try:
-            reason = server.serve(stop, args.idle_timeout)
+            reason = server.serve(stop, args.idle_timeout, args.sessions)
         finally:
             server.close()
-        rejected = server.counts
+        responder, rejected = server.responder, server.counts
     else:
+        responder = new_responder()
         topics = controller_topics(args.command_topic, args.measurement_topic, args.hold_topic, args.index)
         server_topics = TopicRigServer(responder, transport, topics, exchange_step_ns(settings.exchange_step))
         transport.announce('rig_emulator', f'/pantograph_{args.index}')

@@ -23,7 +23,7 @@ from catenary_sim.cli.run import (SCENARIO_HELP, add_run_options, add_scenario_o
                                   default_directory, format_summary, interrupt_once, run_progress,
                                   scenario_from_args, scenario_of, settings_from_args, warn_validity)
 from catenary_sim.cli.types import positive, whole
-from catenary_sim.cli.hil import add_relay_and_rig_options, add_relay_options, relay_arguments, \
+from catenary_sim.cli.hil import add_relay_and_rig_options, add_relay_options, key_arguments, relay_arguments, \
     relay_from_args, rig_arguments, rig_from_args
 from catenary_sim.nodes.catenary import SafeHoldError
 from catenary_sim.nodes.relay import RelayNode
@@ -315,7 +315,7 @@ def rig_process_arguments(args: argparse.Namespace) -> list[str]:
     """The flags of a launch's rig-emulator processes: the relay's interface, address and topics."""
     return ['--interface', args.relay, '--listen', args.rig, '--command-topic', args.command_topic,
             '--measurement-topic', args.measurement_topic, '--hold-topic', args.hold_topic,
-            *rig_arguments(args)]
+            *key_arguments(args), *rig_arguments(args)]
 
 
 def node_arguments(args: argparse.Namespace) -> list[str]:

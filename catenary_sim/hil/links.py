@@ -2,7 +2,9 @@
 (catenary_sim.hil.protocol) or over the topics of a controller stack with standard ROS 2 types.
 
 Both controller links give the relay the same thing: ``on_measurement(step, Measurement)`` for every
-measurement that passed their checks; what did not pass is counted in ``counts`` by reason, never delivered.
+measurement that passed their checks; what did not pass is counted in ``counts`` by reason, never delivered;
+``refusal``: why the controller cannot serve the relay (UDP: it rejected the session, or speaks another protocol
+version), else None; ``silence_note``: what a silent controller may mean, for the safe hold's reason.
 
 Topics (names remappable; defaults under the pantograph's namespace, catenary_sim.nodes.relay):
 
@@ -17,6 +19,7 @@ Topics (names remappable; defaults under the pantograph's namespace, catenary_si
 from __future__ import annotations
 
 import math
+import secrets
 import select
 import socket
 import time
@@ -65,10 +68,36 @@ def parse_address(text: str, default_port: int = DEFAULT_RIG_PORT) -> tuple[str,
     return host, number
 
 
-class DatagramSocket:
-    """A UDP socket speaking the rig protocol: numbered datagrams out, checked datagrams in."""
+SESSION_REJECTIONS = ('duplicate', 'out_of_order', 'sequence_jump', 'foreign_session', 'unexpected')
+"""What either end drops of valid datagrams, besides the decoding's REJECTIONS: by sequence number, another
+session's, and a kind it does not take (then). The rig adds ``no_session`` and ``foreign_address``."""
 
-    def __init__(self, bind: tuple[str, int]):
+RefusalCallback = Callable[[tuple[str, int], str], None]
+
+
+class Session:
+    """One end's state of a session: its id, its peer's address, the sequence numbers of the datagrams this
+    end sends and the check of those it receives."""
+
+    def __init__(self, session_id: int, peer: tuple[str, int]):
+        self.id = session_id
+        self.peer = peer
+        self.received = p.SequenceCheck()
+        self._sent = 0
+
+    def header(self, payload: p.Payload, step: int, sim_time_ns: int) -> p.Header:
+        """The header of the next datagram this end sends in the session."""
+        header = p.Header(p.kind_of(payload), self.id, self._sent, step, sim_time_ns, time.monotonic_ns())
+        self._sent += 1
+        return header
+
+
+class DatagramSocket:
+    """A UDP socket speaking the rig protocol: datagrams out, decoded (and, with a key, authenticated)
+    datagrams in; what does not decode is counted by category, a peer of another protocol version is
+    reported to ``on_version`` (its address, the refusal) as well."""
+
+    def __init__(self, bind: tuple[str, int], key: bytes | None = None, on_version: RefusalCallback | None = None):
         """OSError naming the address if it cannot be bound (in use, not this machine's)."""
         self.socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
@@ -77,25 +106,24 @@ class DatagramSocket:
             self.socket.close()
             raise OSError(f'cannot bind udp {bind[0]}:{bind[1]} ({error.strerror})') from None
         self.socket.setblocking(False)
-        self.counts = {category: 0 for category in (*p.REJECTIONS, 'duplicate', 'out_of_order', 'unexpected')}
-        self._sequence = 0
-        self._order = p.SequenceCheck()
+        self.key = key
+        self.on_version = on_version
+        self.counts = {category: 0 for category in (*p.REJECTIONS, *SESSION_REJECTIONS)}
 
     @property
     def address(self) -> tuple[str, int]:
         return self.socket.getsockname()
 
-    def send(self, payload: p.Payload, step: int, sim_time_ns: int, to: tuple[str, int] | None = None) -> None:
-        header = p.Header(p.kind_of(payload), self._sequence, step, sim_time_ns, time.monotonic_ns())
-        data = p.encode(header, payload)
+    def send(self, session: Session, payload: p.Payload, step: int, sim_time_ns: int) -> None:
+        """``payload`` to the session's peer, as the session's next datagram."""
+        data = p.encode(session.header(payload, step, sim_time_ns), payload, self.key)
         try:
-            self.socket.send(data) if to is None else self.socket.sendto(data, to)
+            self.socket.sendto(data, session.peer)
         except ConnectionRefusedError:      # the peer's port is closed: it is silent (watchdogs act)
             pass
-        self._sequence = (self._sequence + 1) % 2**32
 
     def receive(self, timeout: float) -> list[tuple[p.Header, p.Payload, tuple[str, int]]]:
-        """The valid datagrams that arrive within ``timeout`` s (all that are queued, once one is)."""
+        """The datagrams that decode, arriving within ``timeout`` s (all that are queued, once one is)."""
         ready, _, _ = select.select([self.socket], [], [], timeout)
         arrived = []
         while ready:
@@ -106,12 +134,11 @@ class DatagramSocket:
             except ConnectionRefusedError:
                 continue
             try:
-                header, payload = p.decode(data)
+                header, payload = p.decode(data, self.key)
             except p.PacketError as error:
                 self.counts[error.category] += 1
-                continue
-            if (order := self._order.check(header.sequence)) is not None:
-                self.counts[order] += 1
+                if error.category == 'version' and self.on_version is not None:
+                    self.on_version(sender, error.detail)
                 continue
             arrived.append((header, payload, sender))
         return arrived
@@ -121,12 +148,15 @@ class DatagramSocket:
 
 
 class UdpControllerLink:
-    """The relay's end of the rig UDP protocol: commands and holds to ``rig``, measurements from it only
-    (the socket is connected, so the kernel drops datagrams from anyone else)."""
+    """The relay's end of the rig UDP protocol: one session with ``rig`` (a hello with a random session id,
+    until the rig accepts it), then commands and holds to it, measurements of that session from it only
+    (the socket is connected, so the kernel drops datagrams from anyone else; another session's are counted)."""
 
-    def __init__(self, rig: tuple[str, int], bind_host: str = LOOPBACK):
-        """OSError (with the addresses) if the socket cannot be bound or ``rig`` not reached from it."""
-        self._datagrams = DatagramSocket((bind_host, 0))
+    def __init__(self, rig: tuple[str, int], exchange_ns: int, bind_host: str = LOOPBACK, key: bytes | None = None):
+        """``exchange_ns``: the exchange step, ns (the rig refuses a session of another one); ``key``: the shared
+        key authenticating every datagram, or None. OSError (with the addresses) if the socket cannot be bound
+        or ``rig`` not reached from it."""
+        self._datagrams = DatagramSocket((bind_host, 0), key, self._on_version)
         try:
             self._datagrams.socket.connect(rig)
         except OSError as error:
@@ -134,34 +164,73 @@ class UdpControllerLink:
             raise OSError(f'rig {rig[0]}:{rig[1]} cannot be reached from {bind_host} ({error.strerror}); a rig '
                           'on a network needs the address of this machine on that network as the bind '
                           'address') from None
+        self.rig = rig
+        self.exchange_ns = exchange_ns
+        self.session = Session(secrets.randbits(64), rig)
+        self.accepted = False
+        """The rig accepted the session."""
+        self.refusal: str | None = None
+        """Why the rig cannot serve this relay (it rejected the session, or speaks another protocol version)."""
         self.counts = self._datagrams.counts
         self.on_measurement: MeasurementCallback | None = None
+        self._awaiting_accept: tuple[int, int, float, float] | None = None
 
     @property
     def address(self) -> tuple[str, int]:
         """This end's (host, port)."""
         return self._datagrams.address
 
+    @property
+    def silence_note(self) -> str:
+        """What a silent rig may mean: '' once the session is accepted."""
+        return '' if self.accepted else (f'; no accept to the hello sent to {self.rig[0]}:{self.rig[1]}: no rig '
+                                         'there speaking rig protocol version 2, with the same key (--key-file)')
+
     def send_command(self, step: int, sim_time_ns: int, position: float, velocity: float) -> None:
-        self._datagrams.send(p.Command(position, velocity), step, sim_time_ns)
+        """The command, or until the session is accepted the hello (the command goes once it is)."""
+        if self.accepted:
+            self._datagrams.send(self.session, p.Command(position, velocity), step, sim_time_ns)
+        else:
+            self._awaiting_accept = (step, sim_time_ns, position, velocity)
+            self._datagrams.send(self.session, p.Hello(self.exchange_ns), step, sim_time_ns)
 
     def send_hold(self, step: int, sim_time_ns: int, position: float, code: int, reason: str) -> None:
-        self._datagrams.send(p.Hold(position, code, reason), step, sim_time_ns)
+        self._datagrams.send(self.session, p.Hold(position, code, reason), step, sim_time_ns)
 
     def poll(self, timeout: float) -> int:
-        """Deliver the measurements that arrive within ``timeout`` s; how many were."""
+        """Deliver the session's measurements that arrive within ``timeout`` s; how many were."""
         delivered = 0
         for header, payload, _ in self._datagrams.receive(timeout):
-            if not isinstance(payload, p.Measurement):
+            if header.session != self.session.id:
+                self.counts['foreign_session'] += 1
+                continue
+            if (order := self.session.received.check(header.sequence)) is not None:
+                self.counts[order] += 1
+                continue
+            if isinstance(payload, p.Reject):
+                self.refusal = f'rig {self.rig[0]}:{self.rig[1]} refused the session: {payload.reason}'
+            elif isinstance(payload, p.Accept):
+                self._on_accept()
+            elif isinstance(payload, p.Measurement) and self.accepted:
+                if not math.isfinite(payload.force):
+                    self.counts['malformed'] += 1      # a measurement without a force
+                    continue
+                assert self.on_measurement is not None
+                self.on_measurement(header.step, payload)
+                delivered += 1
+            else:
                 self.counts['unexpected'] += 1
-                continue
-            if not math.isfinite(payload.force):
-                self.counts['malformed'] += 1      # a measurement without a force
-                continue
-            assert self.on_measurement is not None
-            self.on_measurement(header.step, payload)
-            delivered += 1
         return delivered
+
+    def _on_accept(self) -> None:
+        if self.accepted:
+            return
+        self.accepted = True
+        if self._awaiting_accept is not None:
+            self.send_command(*self._awaiting_accept)
+
+    def _on_version(self, sender: tuple[str, int], detail: str) -> None:
+        self.refusal = f'rig {sender[0]}:{sender[1]}: {detail}'
 
     def close(self) -> None:
         self._datagrams.close()
@@ -175,6 +244,9 @@ class TopicControllerLink:
         self._transport = transport
         self.counts = {'malformed': 0}
         self.on_measurement: MeasurementCallback | None = None
+        self.refusal: str | None = None
+        """Always None: topics have no sessions to refuse."""
+        self.silence_note = ''
         self._command = transport.publisher(topics['command'], FLOAT64_MULTI_ARRAY)
         self._hold = transport.publisher(topics['hold'], STRING)
         transport.subscribe(topics['measurement'], WRENCH_STAMPED, self._on_wrench)

@@ -1,55 +1,73 @@
-"""The rig UDP protocol, version 1: fixed-size datagrams between a pantograph relay and a rig PC.
+"""The rig UDP protocol, version 2: sessions of fixed-size datagrams between a pantograph relay and a rig PC.
 
-Every datagram is network byte order (big-endian) and starts with the same 36-byte header:
+Every datagram is network byte order (big-endian) and starts with the same 48-byte header:
 
 =========  =======  ===================================================================================
 offset     type     field
 =========  =======  ===================================================================================
 0          4 bytes  magic ``CSRG`` (catenary_sim rig)
-4          uint16   protocol version, 1
-6          uint16   kind: 1 command (relay → rig), 2 measurement (rig → relay), 3 hold (relay → rig)
-8          uint32   sequence number of the sender's datagrams, +1 per datagram, from 0
-12         uint64   exchange step index k
-20         uint64   simulation time t_k of that step, ns
-28         uint64   sender's send time, ns (its own monotonic clock)
+4          uint16   protocol version, 2
+6          uint8    kind: 1 command (relay → rig), 2 measurement (rig → relay), 3 hold (relay → rig),
+                    4 hello (relay → rig), 5 accept (rig → relay), 6 reject (rig → relay)
+7          uint8    flags: bit 0 authenticated (a 32-byte HMAC-SHA256 tag follows the CRC)
+8          uint64   session id: chosen at random by the relay for a run (its hello), echoed by the rig
+16         uint64   sequence number of the sender's datagrams in this session, +1 per datagram, from 0
+24         uint64   exchange step index k
+32         uint64   simulation time t_k of that step, ns
+40         uint64   sender's send time, ns (its own monotonic clock)
 =========  =======  ===================================================================================
 
-then the kind's payload, then a CRC-32 (zlib, IEEE 802.3) of every byte before it as uint32.
+then the kind's payload, then a CRC-32 (zlib, IEEE 802.3) of every byte before it as uint32, then, with a
+shared key, the HMAC-SHA256 (full 32 bytes) of every byte before it.
 
-- command (56 bytes): float64 position (m, the contact wire's height at the contact point: where the
-  actuator is to be at t_k), float64 velocity (m/s, the rate of that height as the contact point moves
-  on, up positive: the actuator's velocity feed-forward).
-- measurement (88 bytes): float64 force (N, the load cell's contact force on the wire, up positive),
-  float64 actuator position (m), float64 head height (m), float64 head velocity (m/s) (NaN when the rig
-  does not measure it), uint64 echo (the send time of the command it answers, ns, for round-trip times),
-  uint32 flags (bit 0 in contact, 1 stroke saturated, 2 velocity saturated, 3 force saturated), uint32 0.
-- hold (184 bytes): float64 position (m, where to hold: the last commanded one; NaN before any command:
-  where it is), uint32 reason code (``HOLD_REASONS``), uint32 0, 128 bytes reason text (UTF-8, zero
-  padded, cut at a character boundary). The rig holds and the run ends.
+- command (68 bytes, 100 authenticated): float64 position (m, the contact wire's height at the contact point:
+  where the actuator is to be at t_k), float64 velocity (m/s, the rate of that height as the contact point
+  moves on, up positive: the actuator's velocity feed-forward).
+- measurement (100 / 132 bytes): float64 force (N, the load cell's contact force on the wire, up positive),
+  float64 actuator position (m), float64 head height (m), float64 head velocity (m/s) (NaN when the rig does
+  not measure it), uint64 echo (the send time of the command it answers, ns, for round-trip times), uint32
+  flags (bit 0 in contact, 1 stroke saturated, 2 velocity saturated, 3 force saturated), uint32 0.
+- hold (196 / 228 bytes): float64 position (m, where to hold: the last commanded one; NaN before any
+  command: where it is), uint32 reason code (``HOLD_REASONS``), uint32 0, 128 bytes reason text (UTF-8, zero
+  padded, cut at a character boundary). The rig holds and the session ends.
+- hello (60 / 92 bytes): uint64 the relay's exchange step, ns (the rig refuses another one). It opens the
+  session of its session id; the relay sends it again until accepted.
+- accept (52 / 84 bytes): no payload; the header echoes the hello's session id.
+- reject (180 / 212 bytes): 128 bytes reason text, as a hold's; the header echoes the hello's session id.
 
 A measurement answers the command of the same step index. What is not exactly one of these datagrams is
 rejected with a category (``PacketError.category``): ``truncated``, ``malformed`` (another protocol, an
-unknown kind, trailing bytes), ``version`` or ``checksum``.
+unknown kind, trailing bytes), ``version`` (another protocol version: version 1 has no sessions), ``checksum``
+or ``auth`` (a tag missing, unexpected or wrong: another key, or none).
 """
 from __future__ import annotations
 
+import hashlib
+import hmac
 import math
+import os
+import stat
 import struct
 import zlib
 from dataclasses import dataclass
 
 MAGIC = b'CSRG'
-VERSION = 1
-COMMAND, MEASUREMENT, HOLD = 1, 2, 3
+VERSION = 2
+COMMAND, MEASUREMENT, HOLD, HELLO, ACCEPT, REJECT = 1, 2, 3, 4, 5, 6
+AUTHENTICATED = 1
+"""Header flag bit: an HMAC-SHA256 tag follows the CRC."""
 
-_HEADER = struct.Struct('!4sHHIQQQ')
+_PREFIX = struct.Struct('!4sH')
+_HEADER = struct.Struct('!4sHBBQQQQQ')
 _CRC = struct.Struct('!I')
-_PAYLOADS = {COMMAND: struct.Struct('!dd'), MEASUREMENT: struct.Struct('!ddddQII'), HOLD: struct.Struct('!dII128s')}
-SIZES = {kind: _HEADER.size + payload.size + _CRC.size for kind, payload in _PAYLOADS.items()}
-"""Datagram size in bytes, by kind."""
-
+TAG_BYTES = hashlib.sha256().digest_size
+"""Bytes of the HMAC-SHA256 tag of an authenticated datagram (32: not truncated)."""
 REASON_BYTES = 128
-"""Room for a hold's reason text."""
+"""Room for a hold's or a reject's reason text."""
+_PAYLOADS = {COMMAND: struct.Struct('!dd'), MEASUREMENT: struct.Struct('!ddddQII'), HOLD: struct.Struct('!dII128s'),
+             HELLO: struct.Struct('!Q'), ACCEPT: struct.Struct(''), REJECT: struct.Struct('!128s')}
+SIZES = {kind: _HEADER.size + payload.size + _CRC.size for kind, payload in _PAYLOADS.items()}
+"""Datagram size in bytes, by kind, without authentication (TAG_BYTES more with it)."""
 
 IN_CONTACT, STROKE_SATURATED, VELOCITY_SATURATED, FORCE_SATURATED = 1, 2, 4, 8
 """Measurement flag bits."""
@@ -58,7 +76,10 @@ HOLD_REASONS = {'run complete': 0, 'limit': 1, 'peer silent': 2, 'controller sil
                 'other': 5}
 """Hold reason codes."""
 
-REJECTIONS = ('truncated', 'malformed', 'version', 'checksum')
+REJECTIONS = ('truncated', 'malformed', 'version', 'checksum', 'auth')
+
+KEY_BYTES = (16, 4096)
+"""The shortest and longest shared key a key file may hold, bytes."""
 
 
 class PacketError(ValueError):
@@ -67,11 +88,14 @@ class PacketError(ValueError):
     def __init__(self, category: str, detail: str):
         super().__init__(f'{category}: {detail}')
         self.category = category
+        self.detail = detail
 
 
 @dataclass(frozen=True)
 class Header:
     kind: int
+    session: int
+    """the session id, 64 bits"""
     sequence: int
     step: int
     sim_time_ns: int
@@ -109,68 +133,164 @@ class Hold:
     reason: str
 
 
-Payload = Command | Measurement | Hold
+@dataclass(frozen=True)
+class Hello:
+    exchange_step_ns: int
+    """the relay's exchange step, ns"""
 
 
-def encode(header: Header, payload: Payload) -> bytes:
-    """One datagram."""
-    head = _HEADER.pack(MAGIC, VERSION, header.kind, header.sequence, header.step, header.sim_time_ns,
-                        header.sent_ns)
-    if isinstance(payload, Command):
-        body = _PAYLOADS[COMMAND].pack(payload.position, payload.velocity)
-    elif isinstance(payload, Measurement):
-        body = _PAYLOADS[MEASUREMENT].pack(payload.force, payload.actuator_position, payload.head_height,
-                                           payload.head_velocity, payload.echo_ns, payload.flags, 0)
-    else:
-        text = payload.reason.encode('utf-8')[:REASON_BYTES].decode('utf-8', errors='ignore').encode('utf-8')
-        body = _PAYLOADS[HOLD].pack(payload.position, payload.code, 0, text)
-    data = head + body
-    return data + _CRC.pack(zlib.crc32(data))
+@dataclass(frozen=True)
+class Accept:
+    """The rig serves the session of the header."""
+
+
+@dataclass(frozen=True)
+class Reject:
+    reason: str
+
+
+Payload = Command | Measurement | Hold | Hello | Accept | Reject
+_KINDS = {Command: COMMAND, Measurement: MEASUREMENT, Hold: HOLD, Hello: HELLO, Accept: ACCEPT, Reject: REJECT}
 
 
 def kind_of(payload: Payload) -> int:
-    return COMMAND if isinstance(payload, Command) else MEASUREMENT if isinstance(payload, Measurement) else HOLD
+    return _KINDS[type(payload)]
 
 
-def decode(data: bytes) -> tuple[Header, Payload]:
-    """Header and payload of a datagram; PacketError (with its category) for anything else."""
-    if len(data) < _HEADER.size:
+def _text(reason: str) -> bytes:
+    """``reason`` as UTF-8 in at most REASON_BYTES, cut at a character boundary."""
+    return reason.encode('utf-8')[:REASON_BYTES].decode('utf-8', errors='ignore').encode('utf-8')
+
+
+def _untext(field: bytes) -> str:
+    return field.rstrip(b'\0').decode('utf-8', errors='replace')
+
+
+def _body(payload: Payload) -> bytes:
+    packer = _PAYLOADS[kind_of(payload)]
+    if isinstance(payload, Command):
+        return packer.pack(payload.position, payload.velocity)
+    if isinstance(payload, Measurement):
+        return packer.pack(payload.force, payload.actuator_position, payload.head_height, payload.head_velocity,
+                           payload.echo_ns, payload.flags, 0)
+    if isinstance(payload, Hold):
+        return packer.pack(payload.position, payload.code, 0, _text(payload.reason))
+    if isinstance(payload, Hello):
+        return packer.pack(payload.exchange_step_ns)
+    if isinstance(payload, Reject):
+        return packer.pack(_text(payload.reason))
+    return b''
+
+
+def _tag(key: bytes, data: bytes) -> bytes:
+    return hmac.new(key, data, hashlib.sha256).digest()
+
+
+def encode(header: Header, payload: Payload, key: bytes | None = None) -> bytes:
+    """One datagram; authenticated with ``key`` (HMAC-SHA256) if one is given."""
+    head = _HEADER.pack(MAGIC, VERSION, header.kind, 0 if key is None else AUTHENTICATED, header.session,
+                        header.sequence, header.step, header.sim_time_ns, header.sent_ns)
+    data = head + _body(payload)
+    data += _CRC.pack(zlib.crc32(data))
+    return data if key is None else data + _tag(key, data)
+
+
+def decode(data: bytes, key: bytes | None = None) -> tuple[Header, Payload]:
+    """Header and payload of a datagram, its tag checked with ``key`` (None: it must have none);
+    PacketError (with its category) for anything else."""
+    if len(data) < _PREFIX.size:
         raise PacketError('truncated', f'{len(data)} bytes, shorter than the {_HEADER.size}-byte header')
-    magic, version, kind, sequence, step, sim_time_ns, sent_ns = _HEADER.unpack_from(data)
+    magic, version = _PREFIX.unpack_from(data)
     if magic != MAGIC:
         raise PacketError('malformed', f'magic {magic!r}, expected {MAGIC!r}')
-    if version != VERSION:
-        raise PacketError('version', f'protocol version {version}, this side speaks {VERSION}')
+    if version != VERSION:                          # both versions end in the CRC-32 of all before it
+        if len(data) < _PREFIX.size + _CRC.size or _CRC.unpack_from(data, len(data) - _CRC.size)[0] != \
+                zlib.crc32(data[:-_CRC.size]):
+            raise PacketError('checksum', f'CRC-32 does not match (a datagram of protocol version {version}?)')
+        raise PacketError('version', f'rig protocol version {version}; this side speaks {VERSION} (sessions; '
+                                     'update catenary_sim on both ends)')
+    if len(data) < _HEADER.size:
+        raise PacketError('truncated', f'{len(data)} bytes, shorter than the {_HEADER.size}-byte header')
+    _, _, kind, flags, session, sequence, step, sim_time_ns, sent_ns = _HEADER.unpack_from(data)
     if kind not in _PAYLOADS:
         raise PacketError('malformed', f'unknown kind {kind}')
-    if len(data) != SIZES[kind]:
-        category = 'truncated' if len(data) < SIZES[kind] else 'malformed'
-        raise PacketError(category, f'{len(data)} bytes for kind {kind}, expected {SIZES[kind]}')
-    (checksum,) = _CRC.unpack_from(data, len(data) - _CRC.size)
-    if checksum != zlib.crc32(data[:-_CRC.size]):
+    if flags & ~AUTHENTICATED:
+        raise PacketError('malformed', f'unknown flags {flags:#04x}')
+    tagged = bool(flags & AUTHENTICATED)
+    size = SIZES[kind] + (TAG_BYTES if tagged else 0)
+    if len(data) != size:
+        category = 'truncated' if len(data) < size else 'malformed'
+        raise PacketError(category, f'{len(data)} bytes for kind {kind}, expected {size}')
+    end = SIZES[kind] - _CRC.size
+    (checksum,) = _CRC.unpack_from(data, end)
+    if checksum != zlib.crc32(data[:end]):
         raise PacketError('checksum', 'CRC-32 does not match')
+    if key is None and tagged:
+        raise PacketError('auth', 'an authenticated datagram, and this side has no key (--key-file)')
+    if key is not None and not tagged:
+        raise PacketError('auth', 'a datagram without authentication, and this side needs one (--key-file)')
+    if key is not None and not hmac.compare_digest(data[SIZES[kind]:], _tag(key, data[:SIZES[kind]])):
+        raise PacketError('auth', 'HMAC-SHA256 does not match (another key)')
     fields = _PAYLOADS[kind].unpack_from(data, _HEADER.size)
-    header = Header(kind, sequence, step, sim_time_ns, sent_ns)
+    header = Header(kind, session, sequence, step, sim_time_ns, sent_ns)
     if kind == COMMAND:
         return header, Command(*fields)
     if kind == MEASUREMENT:
         return header, Measurement(*fields[:6])
-    position, code, _, text = fields
-    return header, Hold(position, code, text.rstrip(b'\0').decode('utf-8', errors='replace'))
+    if kind == HOLD:
+        position, code, _, text = fields
+        return header, Hold(position, code, _untext(text))
+    if kind == HELLO:
+        return header, Hello(*fields)
+    if kind == ACCEPT:
+        return header, Accept()
+    return header, Reject(_untext(fields[0]))
+
+
+SEQUENCE_WINDOW = 2**16
+"""How far ahead of the last accepted one a sequence number may jump (lost datagrams): beyond it the datagram
+is dropped as ``sequence_jump`` and the last accepted number kept, so no sequence number can lock a peer out."""
 
 
 class SequenceCheck:
-    """Rejects datagrams that arrive out of order or twice, by the sender's sequence number."""
+    """Rejects a session's datagrams that arrive twice, out of order or implausibly far ahead, by the
+    sender's sequence number (uint64 from 0 per session: it never wraps)."""
 
     def __init__(self) -> None:
-        self.last: int | None = None
+        self.last = -1
 
     def check(self, sequence: int) -> str | None:
-        """None for the next datagram in order, else the rejection: 'duplicate' or 'out_of_order'."""
-        if self.last is not None:
-            if sequence == self.last:
-                return 'duplicate'
-            if sequence < self.last:
-                return 'out_of_order'
+        """None for a datagram after the last accepted one (within SEQUENCE_WINDOW), which it becomes; else the
+        rejection: 'duplicate', 'out_of_order' or 'sequence_jump'."""
+        if sequence == self.last:
+            return 'duplicate'
+        if sequence < self.last:
+            return 'out_of_order'
+        if sequence > self.last + SEQUENCE_WINDOW:
+            return 'sequence_jump'
         self.last = sequence
         return None
+
+
+def load_key(path: str) -> bytes:
+    """The shared key in the file at ``path``: its bytes, one trailing newline dropped; ValueError naming the
+    path if it cannot be read, is readable or writable by others than its owner, or is shorter than
+    KEY_BYTES[0] or longer than KEY_BYTES[1] bytes."""
+    try:
+        status = os.stat(path)
+        if not stat.S_ISREG(status.st_mode):
+            raise ValueError(f'{path}: not a regular file')
+        if status.st_mode & 0o077:
+            raise ValueError(f'{path}: mode {stat.S_IMODE(status.st_mode):04o} lets others read or change the key; '
+                             f'chmod 600 {path}')
+        if status.st_size > KEY_BYTES[1] + 1:
+            raise ValueError(f'{path}: {status.st_size} bytes; a key has at most {KEY_BYTES[1]}')
+        with open(path, 'rb') as file:
+            key = file.read()
+    except OSError as error:
+        raise ValueError(f'{path}: {error.strerror}') from None
+    key = key[:-1] if key.endswith(b'\n') else key
+    if not KEY_BYTES[0] <= len(key) <= KEY_BYTES[1]:
+        raise ValueError(f'{path}: {len(key)} bytes; a key has {KEY_BYTES[0]} to {KEY_BYTES[1]} (e.g. openssl rand '
+                         '-hex 32)')
+    return key

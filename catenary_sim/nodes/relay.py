@@ -6,7 +6,9 @@ by the actuator's delay when compensation is on); the controller's measurement *
 is step k's ContactForce. A measurement for another step is stale, early or a duplicate: counted, never
 applied. The lock-step is kept: the catenary waits for that answer as it waits for a model's.
 
-An unanswered command is sent again every RESEND s (the protocol makes that harmless: a controller answers
+Over UDP the link first opens a session with the rig (catenary_sim.hil.links); a rig that refuses it, or
+speaks another protocol version, stops the run with a safe hold naming why. An unanswered command is sent
+again every RESEND s (the protocol makes that harmless: a controller answers
 a repeated step with the same measurement). The relay's watchdog: a command unanswered for ``timeout`` s asks the catenary for a safe hold (and holds
 the controller). A safe hold from the catenary, and the end of the run, go to the controller as a hold at
 the last commanded position.
@@ -46,6 +48,8 @@ DEFAULT_TOPICS = {'command': '/pantograph_{index}/rig/command', 'measurement': '
 class ControllerLink(Protocol):
     counts: dict[str, int]
     on_measurement: MeasurementCallback | None
+    refusal: str | None
+    silence_note: str
 
     def send_command(self, step: int, sim_time_ns: int, position: float, velocity: float) -> None: ...
 
@@ -132,6 +136,9 @@ class RelayNode(PantographEndpoint):
         """Let the link deliver for up to ``timeout`` s; send an unanswered command again every RESEND s
         (a rig that was not listening yet, a lost datagram); the watchdog on the controller."""
         self.link.poll(timeout)
+        if self.link.refusal is not None and self.held is None:
+            self.request_hold('other', self.link.refusal)
+            self.hold_controller('other', self.link.refusal)
         if self._pending is None or self.held is not None:
             return
         now = time.perf_counter()
@@ -142,7 +149,7 @@ class RelayNode(PantographEndpoint):
         allowed = self.timeout if self.latencies else self.first_answer_timeout
         if now - self._sent > allowed:
             reason = (f'controller silent for {allowed:g} s at step {self._pending.step} '
-                      f'(t = {m.time_ns(self._pending.header.stamp) * 1e-9:.3f} s)')
+                      f'(t = {m.time_ns(self._pending.header.stamp) * 1e-9:.3f} s){self.link.silence_note}')
             self.request_hold('controller silent', reason)
             self.hold_controller('controller silent', reason)
 
@@ -203,6 +210,8 @@ class RelaySettings:
     """N/m: of the rig's contact, for the force correction; None: the scenario's."""
     bind_host: str = LOOPBACK
     """udp: the address the relay's socket binds to."""
+    key_file: str | None = None
+    """udp: the file of the key shared with the rig that authenticates every datagram (HMAC-SHA256), or None."""
 
     def topics(self, index: int) -> dict[str, str]:
         """Pantograph ``index``'s controller topics."""
@@ -224,6 +233,14 @@ def relay_problems(settings: RelaySettings, pantographs: int = 1) -> list[str]:
         problems.append(f'controller timeout: got {settings.timeout:g} s; expected > 0 s')
     if settings.compensation is not None and not settings.compensation >= 0:
         problems.append(f'compensate delay: got {settings.compensation:g} s; expected ≥ 0 s')
+    if settings.key_file is not None:
+        if settings.interface != 'udp':
+            problems.append('key file: only the udp interface authenticates its datagrams')
+        else:
+            try:
+                p.load_key(settings.key_file)
+            except ValueError as problem:
+                problems.append(f'key file: {problem}')
     return problems
 
 
@@ -240,7 +257,8 @@ def make_relay(index: int, settings: RelaySettings, transport: Transport, exchan
     if settings.interface == 'udp':
         host, port = settings.rig
         try:
-            link = UdpControllerLink((host, port + index), settings.bind_host)
+            key = None if settings.key_file is None else p.load_key(settings.key_file)
+            link = UdpControllerLink((host, port + index), exchange_step_ns(exchange_step), settings.bind_host, key)
         except OSError as error:
             raise RunError(f'rig: {error}') from None
     else:

@@ -4,18 +4,19 @@
 
 Commands are taken in step order from step 0: the command of the step just answered, again, is answered
 again with the same reading (a relay that re-sent it); any other step is counted and dropped. A hold ends
-the service with its reason.
+the service (over UDP: the session) with its reason.
 """
 from __future__ import annotations
 
 import dataclasses
 import math
 import threading
+from collections.abc import Callable
 from typing import Any
 
 from catenary_sim.hil import protocol as p
-from catenary_sim.hil.links import FLOAT64_MULTI_ARRAY, STRING, WRENCH_STAMPED, DatagramSocket, step_of, \
-    wrench_message
+from catenary_sim.hil.links import FLOAT64_MULTI_ARRAY, STRING, WRENCH_STAMPED, DatagramSocket, RefusalCallback, \
+    Session, step_of, wrench_message
 from catenary_sim.dynamics import exchange_step_ns
 from catenary_sim.nodes.relay import RelaySettings
 from catenary_sim.pantograph import PantographDynamics
@@ -54,23 +55,42 @@ class RigResponder:
 
 
 class UdpRigServer:
-    """The emulated rig on a UDP port (loopback by default); ``serve`` answers until a hold."""
+    """The emulated rig on a UDP port (loopback by default); ``serve`` answers sessions until a hold.
 
-    def __init__(self, responder: RigResponder, bind: tuple[str, int]):
-        self.responder = responder
-        self._datagrams = DatagramSocket(bind)
+    The first valid hello opens a session (accepted): from then on the rig takes datagrams only from that
+    hello's address and of its session id; others are counted (``foreign_address``, ``foreign_session``) and
+    dropped, a stranger's hello refused (reject: busy). A hold from the peer in the session is obeyed even
+    after trouble with sequence numbers. The session ends with its hold; the next hello opens the next one
+    (a restarted run) with a new rig from ``new_responder``."""
+
+    def __init__(self, new_responder: Callable[[], RigResponder], bind: tuple[str, int], key: bytes | None = None,
+                 on_refusal: RefusalCallback | None = None):
+        """``new_responder``: a fresh rig for each session; ``key``: the shared key authenticating every
+        datagram, or None; ``on_refusal(address, reason)``: told of a relay refused (another protocol version,
+        another exchange step, busy)."""
+        self.new_responder = new_responder
+        self.responder = new_responder()
+        """The rig of the current (or last) session."""
+        self.on_refusal = on_refusal
+        self._datagrams = DatagramSocket(bind, key, self._refuse)
         self.counts = self._datagrams.counts
+        self.counts.update(no_session=0, foreign_address=0, refused=0)
+        self.session: Session | None = None
+        self.holds: list[str] = []
+        """The hold reason of each session served."""
+        self._exchange_ns = exchange_step_ns(self.responder.rig.exchange_step)
 
     @property
     def address(self) -> tuple[str, int]:
         """(host, port) it listens on (the port chosen by the system if 0 was asked)."""
         return self._datagrams.address
 
-    def serve(self, stop: threading.Event | None = None, idle_timeout: float | None = None) -> str:
-        """Answer commands until a hold (returns its reason), ``stop`` is set or nothing arrives for
-        ``idle_timeout`` s (TimeoutError)."""
+    def serve(self, stop: threading.Event | None = None, idle_timeout: float | None = None, sessions: int = 1
+              ) -> str:
+        """Answer ``sessions`` sessions (0: any number) one after the other until each one's hold (returns the
+        last reason), ``stop`` is set ('stopped') or nothing arrives for ``idle_timeout`` s (TimeoutError)."""
         silent = 0.0
-        while self.responder.held is None:
+        while True:
             if stop is not None and stop.is_set():
                 return 'stopped'
             arrived = self._datagrams.receive(0.1)
@@ -78,16 +98,63 @@ class UdpRigServer:
             if idle_timeout is not None and silent > idle_timeout:
                 raise TimeoutError(f'rig emulator: no command for {idle_timeout:g} s')
             for header, payload, sender in arrived:
-                if isinstance(payload, p.Hold):
-                    self.responder.on_hold(payload.reason)
-                elif isinstance(payload, p.Command):
-                    reading = self.responder.on_command(header.step, payload.position, payload.velocity)
-                    if reading is not None:
-                        self._datagrams.send(dataclasses.replace(reading, echo_ns=header.sent_ns), header.step,
-                                             header.sim_time_ns, to=sender)
-                else:
-                    self.counts['unexpected'] += 1
-        return self.responder.held
+                self._take(header, payload, sender)
+                if self.responder.held is not None:
+                    self.holds.append(self.responder.held)
+                    if len(self.holds) == sessions:
+                        return self.responder.held
+                    self.session = None
+                    self.responder = self.new_responder()
+
+    def _take(self, header: p.Header, payload: p.Payload, sender: tuple[str, int]) -> None:
+        """One valid datagram: into the session, or counted and dropped."""
+        session = self.session
+        if session is None:
+            if isinstance(payload, p.Hello):
+                self._open(header, payload, sender)
+            else:
+                self.counts['no_session'] += 1
+        elif sender != session.peer:
+            self.counts['foreign_address'] += 1
+            if isinstance(payload, p.Hello):
+                self._reject(header, sender, f'busy: serving session {session.id:016x} of {session.peer[0]}:'
+                                             f'{session.peer[1]}')
+        elif header.session != session.id:
+            self.counts['foreign_session'] += 1
+        elif isinstance(payload, p.Hold):          # whatever the sequence number: a hold is never lost
+            session.received.check(header.sequence)
+            self.responder.on_hold(payload.reason)
+        elif (order := session.received.check(header.sequence)) is not None:
+            self.counts[order] += 1
+        elif isinstance(payload, p.Hello):         # sent again: the accept was lost
+            self._datagrams.send(session, p.Accept(), header.step, header.sim_time_ns)
+        elif isinstance(payload, p.Command):
+            reading = self.responder.on_command(header.step, payload.position, payload.velocity)
+            if reading is not None:
+                self._datagrams.send(session, dataclasses.replace(reading, echo_ns=header.sent_ns), header.step,
+                                     header.sim_time_ns)
+        else:
+            self.counts['unexpected'] += 1
+
+    def _open(self, header: p.Header, hello: p.Hello, sender: tuple[str, int]) -> None:
+        """Accept the session of ``hello`` unless its exchange step is not this rig's."""
+        if hello.exchange_step_ns != self._exchange_ns:
+            self._reject(header, sender, f'exchange step {hello.exchange_step_ns} ns; this rig steps '
+                                         f'{self._exchange_ns} ns')
+            return
+        self.session = Session(header.session, sender)
+        self.session.received.check(header.sequence)
+        self._datagrams.send(self.session, p.Accept(), header.step, header.sim_time_ns)
+
+    def _reject(self, header: p.Header, sender: tuple[str, int], reason: str) -> None:
+        """Refuse a hello: a reject in its session, to its sender only."""
+        self.counts['refused'] += 1
+        self._datagrams.send(Session(header.session, sender), p.Reject(reason), header.step, header.sim_time_ns)
+        self._refuse(sender, reason)
+
+    def _refuse(self, sender: tuple[str, int], reason: str) -> None:
+        if self.on_refusal is not None:
+            self.on_refusal(sender, reason)
 
     def close(self) -> None:
         self._datagrams.close()
