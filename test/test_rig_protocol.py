@@ -1,0 +1,353 @@
+"""The rig UDP protocol's sessions (issue 14 §2): no commands or holds from strangers, sequence numbers that
+cannot lock a peer out, holds that always reach the rig, restarted runs, version 1 refused, HMAC-SHA256.
+
+Against protocol version 1 (0.7.0) a forger on another loopback socket, knowing the rig's step and sequence
+number, changed 101 of the first 201 forces of a seed_tgv run with commands at 4 mm until the 600 N limit stopped
+it; a command numbered 2³²−1 left the rig deaf (every later datagram 'out of order': the run stopped at step 101
+with 'controller silent' and the relay's hold never reached the rig); a forged hold was obeyed (the run stopped at
+step 100). The tests below are those attacks against version 2: zero forged datagrams applied."""
+from __future__ import annotations
+
+import os
+import struct
+import subprocess
+import sys
+import threading
+import time
+import zlib
+
+import numpy as np
+import pytest
+from udp_peers import Peer, StandInRig
+
+from catenary_sim.hil import protocol as p
+from catenary_sim.nodes.catenary import SafeHoldError
+from catenary_sim.nodes.relay import RelaySettings
+from catenary_sim.nodes.rig import RigResponder, UdpRigServer
+from catenary_sim.recording import read_bag
+from catenary_sim.rig import EmulatedRig, RigSettings
+from catenary_sim.runner import run_in_process
+from catenary_sim.simulation import RunSettings, make_pantographs
+
+DT = 1e-3
+NODES = [sys.executable, '-m', 'catenary_sim.nodes']
+FORGED_AT = range(100, 600, 50)
+"""The steps at which a forger sends: ten forgeries."""
+
+
+def _forces(directory) -> np.ndarray:
+    collector, _ = read_bag(directory)
+    return collector.series(0, DT).force
+
+
+@pytest.fixture(scope='module')
+def seed_tgv(scenarios, tmp_path_factory):
+    """seed_tgv's first 200 m (about 1 200 exchange steps) and its forces with the model."""
+    scenario = scenarios['seed_tgv']
+    settings = RunSettings.from_scenario(scenario, end=200.0)
+    model = run_in_process(scenario, settings, tmp_path_factory.mktemp('model') / 'bag')
+    return scenario, settings, _forces(model.directory)
+
+
+def _rig_server(scenario, settings, key: bytes | None = None, refusals: list | None = None) -> UdpRigServer:
+    def new_responder() -> RigResponder:
+        return RigResponder(EmulatedRig(make_pantographs(scenario, settings)[0], RigSettings(), settings.exchange_step))
+
+    return UdpRigServer(new_responder, ('127.0.0.1', 0), key,
+                        None if refusals is None else lambda sender, reason: refusals.append((sender, reason)))
+
+
+def _serve(server: UdpRigServer, sessions: int = 1, stop: threading.Event | None = None) -> threading.Thread:
+    thread = threading.Thread(target=server.serve, kwargs={'idle_timeout': 30.0, 'sessions': sessions, 'stop': stop},
+                              daemon=True)
+    thread.start()
+    return thread
+
+
+def _key_file(tmp_path, text: str = 'a' * 64, mode: int = 0o600, name: str = 'key'):
+    path = tmp_path / name
+    path.write_text(text)
+    path.chmod(mode)
+    return path
+
+
+# --- strangers on another socket, during a run -------------------------------------------------------------
+
+def _forgery(kind: str, server: UdpRigServer, step: int, index: int) -> p.Payload | tuple[p.Payload, int]:
+    """What a forger sends at ``step`` (the ``index``-th): a command 4 mm up, a command numbered beyond any
+    window, or a hold; with the number the rig expects next."""
+    sequence = server.session.received.last + 1
+    if kind == 'commands':
+        return p.Command(0.004, 0.0), sequence
+    if kind == 'sequence':
+        return p.Command(0.0, 0.0), (2**32 - 1, 2**64 - 1)[index % 2]
+    return p.Hold(0.0, p.HOLD_REASONS['other'], 'forged'), sequence
+
+
+@pytest.mark.parametrize('kind', ['commands', 'sequence', 'hold'])
+def test_forgeries_from_another_socket_are_counted_and_never_applied(seed_tgv, tmp_path, kind):
+    # The strongest local forger: it knows the session id, the step the rig expects and the sequence number
+    # it expects next (read from the rig in this test), and sends from its own socket. Version 1 applied its
+    # commands (101 forces changed), went deaf after its 2³²−1 and obeyed its hold. Now every forgery is
+    # counted as foreign_address and dropped: the run completes, its forces bit for bit the model's.
+    scenario, settings, model = seed_tgv
+    server = _rig_server(scenario, settings)
+    thread = _serve(server)
+    forger = Peer()
+    sent = []
+
+    def forge() -> None:
+        while len(sent) < len(FORGED_AT) and thread.is_alive():
+            step = server.responder.expected_step
+            if server.session is not None and step >= FORGED_AT[len(sent)]:
+                payload, sequence = _forgery(kind, server, step, len(sent))
+                forger.send(payload, step, to=server.address, sequence=sequence, session=server.session.id)
+                sent.append(step)
+            time.sleep(0.0002)
+
+    forging = threading.Thread(target=forge, daemon=True)
+    forging.start()
+    result = run_in_process(scenario, settings, tmp_path / 'forged',
+                            relay=RelaySettings('udp', rig=server.address, timeout=2.0))
+    forging.join(5)
+    thread.join(5)
+    server.close()
+    forger.close()
+    assert len(sent) == 10 and result.summary['complete']
+    assert server.counts['foreign_address'] == 10 and server.holds == ['run complete']
+    assert np.array_equal(_forces(result.directory), model)          # zero forged datagrams applied
+
+
+# --- the session's own peer ---------------------------------------------------------------------------------
+
+def _open_session(server: UdpRigServer, relay: Peer) -> None:
+    relay.session = 0x0123456789ABCDEF
+    relay.send(p.Hello(1_000_000), to=server.address)
+    header, payload = relay.receive()
+    assert isinstance(payload, p.Accept) and header.session == relay.session
+
+
+def test_a_hold_from_the_peer_is_obeyed_after_any_sequence_trouble(seed_tgv):
+    # Version 1: one datagram numbered 2³²−1 made every later one 'out of order', the relay's hold included.
+    # Now a number beyond the window is dropped without moving the check, an old one is dropped, and the
+    # peer's hold is taken whatever its number.
+    scenario, settings, _ = seed_tgv
+    server = _rig_server(scenario, settings)
+    thread = _serve(server)
+    relay = Peer()
+    _open_session(server, relay)
+    relay.send(p.Command(0.0, 0.0), 0)                           # sequence 1: answered
+    assert relay.receive()[0].step == 0
+    for sequence in (2**32 - 1, 2**64 - 1, 2 + p.SEQUENCE_WINDOW):
+        relay.send(p.Command(0.0, 0.0), 1, sequence=sequence)    # beyond the window: dropped
+    relay.send(p.Command(0.0, 0.0), 1, sequence=2)               # the next one: still taken
+    assert relay.receive()[0].step == 1
+    relay.send(p.Command(0.0, 0.0), 2, sequence=1)               # an old one: dropped
+    relay.send(p.Command(0.0, 0.0), 2, sequence=2)               # twice: dropped
+    relay.send(p.Hold(0.0, 0, 'run complete'), 2, sequence=0)    # the hold, numbered as old as can be
+    thread.join(5)
+    assert not thread.is_alive() and server.holds == ['run complete']
+    assert (server.counts['sequence_jump'], server.counts['out_of_order'], server.counts['duplicate']) == (3, 1, 1)
+    assert server.responder.expected_step == 2
+    server.close()
+    relay.close()
+
+
+def test_another_session_from_the_peer_address_is_counted_and_dropped(seed_tgv):
+    scenario, settings, _ = seed_tgv
+    server = _rig_server(scenario, settings)
+    thread = _serve(server)
+    relay = Peer()
+    _open_session(server, relay)
+    other = relay.session + 1
+    relay.send(p.Command(0.004, 0.0), 0, session=other)          # from the peer's address, another session
+    relay.send(p.Hold(0.0, 5, 'forged'), 0, session=other)
+    relay.send(p.Hello(1_000_000), 0, session=other)
+    relay.send(p.Command(0.0, 0.0), 0)
+    header, measurement = relay.receive()                        # only the session's command answered
+    assert isinstance(measurement, p.Measurement) and header.session == relay.session and header.step == 0
+    assert server.responder.held is None and server.responder.expected_step == 1
+    relay.send(p.Hold(0.0, 0, 'run complete'), 1)
+    thread.join(5)
+    assert server.counts['foreign_session'] == 3 and server.holds == ['run complete']
+    server.close()
+    relay.close()
+
+
+def test_a_second_relay_during_a_session_is_refused_and_holds(seed_tgv, tmp_path):
+    # a relay started against a rig that serves another run: rejected ('busy'), its run stops with a safe hold
+    # that says so; the first session goes on
+    scenario, settings, _ = seed_tgv
+    refusals: list = []
+    server = _rig_server(scenario, settings, refusals=refusals)
+    thread = _serve(server)
+    first = Peer()
+    _open_session(server, first)
+    with pytest.raises(SafeHoldError, match=r'refused the session: busy: serving session 0123456789abcdef of '
+                                            r'127\.0\.0\.1:'):
+        run_in_process(scenario, settings, tmp_path / 'second', relay=RelaySettings('udp', rig=server.address))
+    assert server.counts['refused'] >= 1 and refusals and server.session.peer == first.address
+    first.send(p.Hold(0.0, 0, 'run complete'))
+    thread.join(5)
+    assert server.holds == ['run complete']
+    server.close()
+    first.close()
+
+
+def test_a_hello_of_another_exchange_step_is_refused(seed_tgv):
+    scenario, settings, _ = seed_tgv
+    server = _rig_server(scenario, settings)
+    thread = _serve(server)
+    relay = Peer()
+    relay.send(p.Hello(500_000), to=server.address)
+    header, payload = relay.receive()
+    assert isinstance(payload, p.Reject) and payload.reason == 'exchange step 500000 ns; this rig steps 1000000 ns'
+    assert server.session is None
+    _open_session(server, relay)                                   # the right one is accepted
+    relay.send(p.Hold(0.0, 0, 'done'))
+    thread.join(5)
+    server.close()
+    relay.close()
+
+
+# --- restarted runs -----------------------------------------------------------------------------------------
+
+def _start_rig(*flags: str) -> tuple[subprocess.Popen, str]:
+    """A rig-emulator process (seed_tgv) on a free loopback port, once it listens; and its HOST:PORT."""
+    probe = Peer()
+    address = f'127.0.0.1:{probe.address[1]}'
+    probe.close()
+    rig = subprocess.Popen([*NODES, 'rig', '--scenario', 'seed_tgv', '--listen', address, '--idle-timeout', '30',
+                            *flags], env={**os.environ, 'PYTHONUNBUFFERED': '1'}, stdout=subprocess.PIPE,
+                           stderr=subprocess.PIPE, text=True)
+    assert 'listening on udp' in rig.stdout.readline()
+    return rig, address
+
+
+def _run(address: str, out, *flags: str) -> int:
+    from catenary_sim.cli import main
+    return main(['run', 'seed_tgv', '--duration', '1.0', '--relay', 'udp', '--rig', address, '--out', str(out), *flags])
+
+
+def test_a_restarted_run_on_the_same_rig_port_is_a_new_session(seed_tgv, tmp_path):
+    # Version 1 served one run per rig port (its sequence numbers never reset). Two runs, one after the
+    # other, against one rig-emulator --sessions 2: each a session of its own with a fresh rig (the second's
+    # forces bit for bit the first's, and the model's over the model run's 200 m).
+    _, _, model = seed_tgv
+    rig, address = _start_rig('--sessions', '2')
+    try:
+        assert _run(address, tmp_path / 'first') == 0
+        assert _run(address, tmp_path / 'second') == 0
+        out, error = rig.communicate(timeout=30)
+    finally:
+        rig.kill()
+    assert rig.returncode == 0, error
+    assert 'hold: run complete' in out
+    first, second = _forces(tmp_path / 'first'), _forces(tmp_path / 'second')
+    assert len(first) == 1000 and np.array_equal(first, second) and np.array_equal(first, model[:len(first)])
+
+
+# --- protocol version 1 -------------------------------------------------------------------------------------
+
+def _version_1(kind: int, sequence: int, step: int, body: bytes) -> bytes:
+    """A datagram of protocol version 1 (0.7.0): 36-byte header, payload, CRC-32."""
+    data = struct.pack('!4sHHIQQQ', p.MAGIC, 1, kind, sequence, step, step * 1_000_000, 0) + body
+    return data + struct.pack('!I', zlib.crc32(data))
+
+
+def test_a_version_1_relay_is_refused_in_a_line_by_the_rig():
+    rig, address = _start_rig('--idle-timeout', '1')
+    relay = Peer()
+    host, port = address.split(':')
+    relay.socket.sendto(_version_1(p.COMMAND, 0, 0, struct.pack('!dd', 0.004, 0.0)), (host, int(port)))
+    relay.socket.settimeout(1.5)
+    with pytest.raises(TimeoutError):
+        relay.receive()                                                 # nothing answered
+    _, error = rig.communicate(timeout=30)
+    assert (f'rig-emulator 0: refused the relay at 127.0.0.1:{relay.address[1]}: rig protocol version 1; this side '
+            'speaks 2 (sessions; update catenary_sim on both ends)\n') in error
+    relay.close()
+
+
+def test_a_version_1_rig_is_refused_in_a_line_by_the_relay(seed_tgv, tmp_path):
+    # a version 1 rig never answers a hello (version 2 is another protocol to it): the safe hold says so; one
+    # that sends a version 1 datagram is named
+    scenario, settings, _ = seed_tgv
+    rig = StandInRig()
+    with pytest.raises(SafeHoldError, match=r'controller silent for 0.3 s at step 0 \(t = 0.000 s\); no accept to '
+                                            r'the hello sent to 127\.0\.0\.1:\d+: no rig there speaking rig '
+                                            r'protocol version 2'):
+        run_in_process(scenario, settings, tmp_path / 'silent', relay=RelaySettings('udp', rig=rig.address,
+                                                                                    timeout=0.3))
+    rig.close()
+    rig = StandInRig()
+    answering = threading.Thread(target=lambda: (rig.receive(), rig.socket.sendto(
+        _version_1(p.MEASUREMENT, 0, 0, struct.pack('!ddddQII', 50.0, 0.0, 0.0, 0.0, 0, 0, 0)), rig.peer)))
+    answering.start()
+    with pytest.raises(SafeHoldError, match=r'rig 127\.0\.0\.1:\d+: rig protocol version 1; this side speaks 2'):
+        run_in_process(scenario, settings, tmp_path / 'v1', relay=RelaySettings('udp', rig=rig.address, timeout=5.0))
+    answering.join(5)
+    rig.close()
+
+
+# --- authentication -----------------------------------------------------------------------------------------
+
+def test_an_authenticated_run_reproduces_the_model_and_a_wrong_key_is_refused(seed_tgv, tmp_path):
+    scenario, settings, model = seed_tgv
+    key = _key_file(tmp_path)
+    server = _rig_server(scenario, settings, p.load_key(str(key)))
+    stop = threading.Event()
+    thread = _serve(server, sessions=0, stop=stop)
+    authenticated = run_in_process(scenario, settings, tmp_path / 'keyed',
+                                   relay=RelaySettings('udp', rig=server.address, key_file=str(key)))
+    assert np.array_equal(_forces(authenticated.directory), model) and server.holds == ['run complete']
+    for name, relay_key in (('other key', _key_file(tmp_path, 'b' * 64, name='other')), ('no key', None)):
+        with pytest.raises(SafeHoldError, match='no accept to the hello'):
+            run_in_process(scenario, settings, tmp_path / name.replace(' ', '_'),
+                           relay=RelaySettings('udp', rig=server.address, timeout=0.3,
+                                               key_file=None if relay_key is None else str(relay_key)))
+    assert server.counts['auth'] >= 2 and server.holds == ['run complete']   # nothing else served
+    forger = Peer(key=b'c' * 32)                                       # a tag of a key of its own
+    forger.send(p.Hello(1_000_000), to=server.address)
+    relay = Peer(key=p.load_key(str(key)))
+    _open_session(server, relay)
+    relay.send(p.Hold(0.0, 0, 'done'))
+    thread_stop = time.monotonic() + 5
+    while len(server.holds) < 2 and time.monotonic() < thread_stop:
+        time.sleep(0.01)
+    assert server.holds == ['run complete', 'done']
+    stop.set()
+    thread.join(5)
+    server.close()
+    forger.close()
+    relay.close()
+
+
+def test_a_tampered_authenticated_datagram_is_refused():
+    key = b'k' * 32
+    data = bytearray(p.encode(p.Header(p.COMMAND, 1, 2, 3, 4, 5), p.Command(0.01, 0.0), key))
+    struct.pack_into('!d', data, 48, 0.014)                          # 4 mm more, the CRC made good again
+    struct.pack_into('!I', data, p.SIZES[p.COMMAND] - 4, zlib.crc32(bytes(data[:p.SIZES[p.COMMAND] - 4])))
+    for tampered, key_used, detail in ((bytes(data), key, 'HMAC-SHA256 does not match'),
+                                       (bytes(data), None, 'this side has no key'),
+                                       (p.encode(p.Header(p.COMMAND, 1, 2, 3, 4, 5), p.Command(0.01, 0.0)), key,
+                                        'this side needs one')):
+        with pytest.raises(p.PacketError, match=detail) as error:
+            p.decode(tampered, key_used)
+        assert error.value.category == 'auth'
+
+
+@pytest.mark.parametrize('text, mode, message', [
+    ('a' * 64, 0o644, 'mode 0644 lets others read or change the key; chmod 600'),
+    ('short', 0o600, '5 bytes; a key has 16 to 4096'),
+    ('a' * 5000, 0o600, '5000 bytes; a key has at most 4096')])
+def test_a_bad_key_file_is_refused_in_a_line(tmp_path, capsys, text, mode, message):
+    from catenary_sim.cli import main
+    key = _key_file(tmp_path, text, mode)
+    for arguments in (['rig-emulator', '--key-file', str(key)],
+                      ['run', 'seed_tgv', '--relay', 'udp', '--key-file', str(key), '--out', str(tmp_path / 'x')]):
+        assert main(arguments) == 2
+        error = capsys.readouterr().err
+        assert message in error and 'Traceback' not in error and len(error.strip().splitlines()) == 1
+    assert main(['rig-emulator', '--key-file', str(tmp_path / 'missing')]) == 2
+    assert 'missing: No such file or directory' in capsys.readouterr().err
