@@ -183,7 +183,7 @@ def _body(payload: Payload) -> bytes:
 
 
 def _tag(key: bytes, data: bytes) -> bytes:
-    return hmac.new(key, data, hashlib.sha256).digest()
+    return hmac.digest(key, data, 'sha256')      # one call into OpenSSL: the cheapest way from Python
 
 
 def encode(header: Header, payload: Payload, key: bytes | None = None) -> bytes:
