@@ -247,6 +247,7 @@ def _serve_rig(args: argparse.Namespace, stop: threading.Event | None, transport
     scenario = scenario_from_args(args.scenario, args)
     settings = settings_from_args(scenario, args)
     rig_settings = rig_from_args(args, settings.exchange_step)
+
     def new_responder() -> RigResponder:
         """The rig of a run: the scenario's pantograph at rest behind the actuator."""
         pantograph = make_pantographs(scenario, settings)[0]
@@ -264,8 +265,13 @@ def _serve_rig(args: argparse.Namespace, stop: threading.Event | None, transport
         except ValueError as problem:
             raise RunError(f'--key-file: {problem}') from None
 
+        told: set[tuple[tuple[str, int], str]] = set()
+
         def refused(relay: tuple[str, int], reason: str) -> None:
-            print(f'{label}: refused the relay at {relay[0]}:{relay[1]}: {reason}', file=sys.stderr, flush=True)
+            """One line per relay and reason (a refused relay sends again and again)."""
+            if (relay, reason) not in told:
+                told.add((relay, reason))
+                print(f'{label}: refused the relay at {relay[0]}:{relay[1]}: {reason}', file=sys.stderr, flush=True)
 
         try:
             server = UdpRigServer(new_responder, (host, port + args.index if port else 0), key, refused)
@@ -277,6 +283,8 @@ def _serve_rig(args: argparse.Namespace, stop: threading.Event | None, transport
         finally:
             server.close()
         responder, rejected = server.responder, server.counts
+        if args.sessions != 1:
+            print(f'{label}: {len(server.holds)} sessions, their holds: {"; ".join(server.holds)}', flush=True)
     else:
         responder = new_responder()
         topics = controller_topics(args.command_topic, args.measurement_topic, args.hold_topic, args.index)
