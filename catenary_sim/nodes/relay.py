@@ -8,8 +8,8 @@ applied. The lock-step is kept: the catenary waits for that answer as it waits f
 
 Over UDP the link first opens a session with the rig (catenary_sim.hil.links); a rig that refuses it, or
 speaks another protocol version, stops the run with a safe hold naming why. An unanswered command is sent
-again every RESEND s (the protocol makes that harmless: a controller answers
-a repeated step with the same measurement). The relay's watchdog: a command unanswered for ``timeout`` s asks the catenary for a safe hold (and holds
+again every RESEND s (the protocol makes that harmless: a controller answers a repeated step with the same
+measurement). The relay's watchdog: a command unanswered for ``timeout`` s asks the catenary for a safe hold (and holds
 the controller). A safe hold from the catenary, and the end of the run, go to the controller as a hold at
 the last commanded position.
 """
