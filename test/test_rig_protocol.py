@@ -226,7 +226,9 @@ def _start_rig(*flags: str) -> tuple[subprocess.Popen, str]:
 
 def _run(address: str, out, *flags: str) -> int:
     from catenary_sim.cli import main
-    return main(['run', 'seed_tgv', '--duration', '1.0', '--relay', 'udp', '--rig', address, '--out', str(out), *flags])
+    # a generous controller timeout: the rig process's first answer can take seconds on a loaded machine
+    return main(['run', 'seed_tgv', '--duration', '1.0', '--relay', 'udp', '--rig', address, '--controller-timeout',
+                 '10', '--out', str(out), *flags])
 
 
 def test_a_restarted_run_on_the_same_rig_port_is_a_new_session(seed_tgv, tmp_path):
