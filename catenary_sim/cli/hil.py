@@ -254,8 +254,10 @@ def _serve_rig(args: argparse.Namespace, stop: threading.Event | None, transport
         return RigResponder(EmulatedRig(pantograph, rig_settings, settings.exchange_step))
 
     label = f'rig-emulator {args.index}'
-    if args.interface != 'udp' and (args.key_file is not None or args.sessions != 1):
-        raise RunError('--key-file, --sessions: only the udp interface has sessions and authentication')
+    udp_only = [flag for flag, given in (('--key-file', args.key_file is not None), ('--sessions', args.sessions != 1))
+                if given]
+    if args.interface != 'udp' and udp_only:
+        raise RunError(f'{", ".join(udp_only)}: only the udp interface has sessions and authentication')
     if args.interface == 'udp':
         host, port = address(args.listen, '--listen')
         if args.sessions < 0:
