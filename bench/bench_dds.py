@@ -3,9 +3,11 @@
 Each case starts a catenary_node and a pantograph_node process and reads the catenary's summary.json:
 exchanges per second (offline, as fast as possible) or deadline misses (real time, paced at 1 kHz), and the
 loop latency (uplift published → answer in) p50 / p99 / max. The catenary steps the full model inside each
-exchange.
+exchange. First, the cost of one message's serialisation and its reading back: rosbags' CDR (what the transport
+sends) against cyclonedds' own IDL serialisation (what DataWriter.write would do, after converting the
+message to its IDL class).
 
-    python bench/bench_dds.py [--quick]
+    python bench/bench_dds.py [--quick] [--messages-only]
 """
 from __future__ import annotations
 
@@ -14,6 +16,7 @@ import json
 import subprocess
 import sys
 import tempfile
+import timeit
 from pathlib import Path
 
 NODES = [sys.executable, '-m', 'catenary_sim.nodes']
@@ -37,10 +40,37 @@ def run_case(arguments: list[str], domain: int) -> dict:
         return json.loads((out / 'summary.json').read_text())
 
 
+def serialisation_costs() -> None:
+    """µs per message (best of 5 × 2 000) to serialise and to read back an Uplift and a 7-support
+    CatenaryState, by rosbags and by cyclonedds' IDL classes."""
+    import numpy as np
+    from catenary_sim import messages as m
+    from catenary_sim.transport.dds import DdsTransport
+    store, idl = m.typestore(), DdsTransport.types_only().idl_class
+    examples = {m.UPLIFT: m.message_class(m.UPLIFT)(header=m.header(1000, 'catenary'), step=1, position=1.0,
+                                                    height=0.1, velocity=0.2),
+                m.CATENARY_STATE: m.message_class(m.CATENARY_STATE)(header=m.header(1000, 'catenary'), step=1,
+                                                                    position=np.arange(7.0), uplift=np.zeros(7))}
+
+    def cost(call) -> float:
+        return min(timeit.repeat(call, number=2000, repeat=5)) / 2000 * 1e6
+    print(f"{'message':<32}{'rosbags write':>14}{'read':>8}{'IDL write':>11}{'read':>8}  [µs]")
+    for msgtype, message in examples.items():
+        cdr = bytes(store.serialize_cdr(message, msgtype))
+        sample = idl(msgtype).deserialize(cdr + bytes(-len(cdr) % 4))
+        print(f"{msgtype:<32}{cost(lambda: store.serialize_cdr(message, msgtype)):14.1f}"
+              f"{cost(lambda: store.deserialize_cdr(cdr, msgtype)):8.1f}{cost(sample.serialize):11.1f}"
+              f"{cost(lambda: idl(msgtype).deserialize(cdr)):8.1f}", flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--quick', action='store_true', help='leave out the 60 s real-time case')
+    parser.add_argument('--messages-only', action='store_true', help='only the serialisation costs')
     args = parser.parse_args()
+    serialisation_costs()
+    if args.messages_only:
+        return
     print(f"{'case':<38}{'steps':>7}{'exchanges/s':>12}{'misses':>8}{'p50 [ms]':>10}{'p99 [ms]':>10}"
           f"{'max [ms]':>10}")
     for number, (label, arguments) in enumerate(CASES[:-1] if args.quick else CASES):

@@ -5,9 +5,10 @@
   plain CDR (XCDR1), byte for byte what rosbags (and a ROS 2 node) serialises.
 - The data is serialised and read by rosbags (``serialize_cdr`` / ``deserialize_cdr``) and handed to
   Cyclone's C layer as bytes (``ddspy_write`` / ``ddspy_take``, what DataWriter.write and DataReader.take
-  call after cyclonedds' own serialisation): that serialisation is pure Python, about 10 times rosbags' cost
-  per message (bench/bench_dds.py), and the bytes are the same but for the padding to 4 bytes that Cyclone
-  adds and rosbags reads past (tested). The IDL types still describe each topic to Cyclone.
+  call after cyclonedds' own serialisation): that serialisation is pure Python, 4–8 times rosbags' cost per
+  message before the conversion to the IDL class even starts (``python bench/bench_dds.py --messages-only``),
+  and the bytes are the same but for the padding to 4 bytes that Cyclone adds and rosbags reads past
+  (tested). The IDL types still describe each topic to Cyclone.
 - Every endpoint carries USER_DATA ``typehash=RIHS01_<hash>;`` (the hash rosbags computes), as rmw_cyclonedds
   does, so ROS 2 processes match it without warnings.
 - QoS as rclpy's default: reliable, volatile, keep last ``DEPTH``; a lossless endpoint (the player's) is
