@@ -36,7 +36,7 @@ from catenary_sim.nodes.pantograph import contact_force_message
 from catenary_sim.pantograph import PantographDynamics
 from catenary_sim.recording import SCENARIO_KEY, SETTINGS_KEY, Recorder, SeriesCollector, open_recorder
 from catenary_sim.runner import Progress, RunResult, run_summary
-from catenary_sim.simulation import CatenarySide, RunError, RunSettings, make_pantographs
+from catenary_sim.simulation import CatenarySide, RunError, RunSettings, make_pantographs, require_valid_settings
 from catenary_sim.steppers import EXPLICIT, ExplicitStepper
 
 
@@ -112,6 +112,8 @@ def run_batch(scenario: Scenario, settings: Sequence[RunSettings], directories: 
             raise FileExistsError(f'--out: {directory} exists; a run writes a new directory (remove it or '
                                   'choose another)')
     started = time.perf_counter()
+    for run_settings in settings:
+        require_valid_settings(scenario, run_settings)
     model = build_model(scenario)
     first = settings[0]
     dynamics = CatenaryDynamics(model, first.stepper, first.exchange_step, first.speed, first.catenary_time_step)

@@ -17,6 +17,7 @@ from typing import Any
 
 import yaml
 
+from catenary_sim.input_limits import InputLimitError, cut, load_yaml, read_text, shown
 from catenary_sim.units import SI_UNIT, UnitError, to_si
 
 DEFAULT_SCENARIO = 'pantocat'
@@ -31,7 +32,19 @@ within 0.5 %, σ within 2 %, max and min within 3 % and the supports' uplift wit
 PantoCat's minimum by 8 %)."""
 ENDLESS = 'endless'
 """``line.spans`` of a line without ends."""
-"""The scenario a command runs when it is given none."""
+MAX_COUNT = 1_000_000
+"""The largest integer a scenario's counts take (spans, pantographs, window spans, span numbers): a million
+spans is a line round the Earth 1.4 times at 35 m; a count beyond it is a typo, refused as it is read."""
+MAX_DOFS = 1_000_000
+"""The most degrees of freedom (both wires, before constraints) a scenario's model may have: about 28 times
+PantoCat on its converged 0.125 m mesh (35 200) and 7 times on the finest of bench/mesh_convergence.py. A
+model takes about BYTES_PER_DOF each to build and run, so this is about 4 GB; checked before the mesh is
+built, from the line, the droppers and the element length."""
+BYTES_PER_DOF = 4096
+"""Memory (bytes) a model takes per DOF, measured: PantoCat's 35 200 DOFs add about 100 MB to the
+interpreter's 200 MB (sparse matrices, form finding, the stepper's state, the compiled sub-steps)."""
+MAX_LISTED_ERRORS = 10
+"""The most errors a ConfigError's message lists (all stay in its ``errors``); the rest are counted."""
 
 
 class ConfigError(ValueError):
@@ -41,7 +54,10 @@ class ConfigError(ValueError):
         self.source = source
         self.errors = list(errors)
         count = f'{len(errors)} error' + ('s' if len(errors) != 1 else '')
-        super().__init__(f'{count} in {source}:\n' + '\n'.join(f'  - {e}' for e in errors))
+        listed = [f'  - {e}' for e in errors[:MAX_LISTED_ERRORS]]
+        if len(errors) > MAX_LISTED_ERRORS:
+            listed.append(f'  ... and {len(errors) - MAX_LISTED_ERRORS} more (MAX_LISTED_ERRORS)')
+        super().__init__(f'{count} in {cut(source)}:\n' + '\n'.join(listed))
 
 
 @dataclass(frozen=True)
@@ -251,7 +267,7 @@ class _Section:
             self.data = data
         else:
             self.data = {}
-            self.error(None, f'got {data!r}; expected a mapping of keys to values')
+            self.error(None, f'got {shown(data)}; expected a mapping of keys to values')
 
     def name(self, key: str | None) -> str:
         if key is None:
@@ -288,11 +304,11 @@ class _Section:
         try:
             number = to_si(value, kind)
         except UnitError as problem:
-            self.errors.append(f'{where}: got {value!r}; {problem}')
+            self.errors.append(f'{where}: got {shown(value)}; {problem}')
             return None
         if number < minimum or (number == minimum and not allow_minimum):
             relation = '≥' if allow_minimum else '>'
-            self.errors.append(f'{where}: got {value!r}; a {kind} must be {relation} '
+            self.errors.append(f'{where}: got {shown(value)}; a {kind} must be {relation} '
                                f'{minimum:g} {SI_UNIT[kind]}'.rstrip())
             return None
         return number
@@ -305,7 +321,7 @@ class _Section:
         if value is _MISSING:
             return None
         if not isinstance(value, list) or not value:
-            self.error(key, f'got {value!r}; expected a non-empty list of {kind} values')
+            self.error(key, f'got {shown(value)}; expected a non-empty list of {kind} values')
             return None
         if length is not None and len(value) != length:
             self.error(key, f'got {len(value)} values; expected {length} (one per pantograph mass)')
@@ -318,8 +334,8 @@ class _Section:
         value = self.raw(key, default, f'an integer ≥ {minimum}')
         if value is _MISSING or (value is None and default is None):     # None: an optional key left out
             return None
-        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-            self.error(key, f'got {value!r}; expected an integer ≥ {minimum}')
+        if isinstance(value, bool) or not isinstance(value, int) or not minimum <= value <= MAX_COUNT:
+            self.error(key, f'got {shown(value)}; expected an integer ≥ {minimum} and ≤ {MAX_COUNT} (MAX_COUNT)')
             return None
         return value
 
@@ -328,7 +344,7 @@ class _Section:
         if value is _MISSING:
             return None
         if value not in options:
-            self.error(key, f'got {value!r}; expected one of {", ".join(options)}')
+            self.error(key, f'got {shown(value)}; expected one of {", ".join(options)}')
             return None
         return value
 
@@ -337,7 +353,7 @@ class _Section:
         if value is _MISSING:
             return None
         if not isinstance(value, bool):
-            self.error(key, f'got {value!r}; expected true or false')
+            self.error(key, f'got {shown(value)}; expected true or false')
             return None
         return value
 
@@ -346,7 +362,7 @@ class _Section:
         if value is _MISSING:
             return None
         if not isinstance(value, str):
-            self.error(key, f'got {value!r}; expected a string')
+            self.error(key, f'got {shown(value)}; expected a string')
             return None
         return value
 
@@ -360,9 +376,10 @@ class _Section:
         """Report every key that was not read (most likely a typo), with the closest known key."""
         for key in self.data:
             if key not in self.used:
-                close = difflib.get_close_matches(str(key), sorted(self.used), n=1)
+                name = cut(key) if isinstance(key, str) else shown(key)
+                close = difflib.get_close_matches(name, sorted(self.used), n=1)
                 hint = f'; did you mean {close[0]!r}?' if close else ''
-                self.error(str(key), f'unknown key (allowed here: {", ".join(sorted(self.used))}){hint}')
+                self.error(name, f'unknown key (allowed here: {", ".join(sorted(self.used))}){hint}')
 
 
 def _read_line(top: _Section) -> Line | None:
@@ -375,7 +392,7 @@ def _read_line(top: _Section) -> Line | None:
         s.used.add('spans')
     elif isinstance(s.data.get('spans'), str):
         s.raw('spans')
-        s.error('spans', f"got {s.data['spans']!r}; expected an integer ≥ 1 or '{ENDLESS}'")
+        s.error('spans', f"got {shown(s.data['spans'])}; expected an integer ≥ 1 or '{ENDLESS}'")
     else:
         spans = s.integer('spans', minimum=1)
     span_length = s.quantity('span_length', 'length')
@@ -389,10 +406,10 @@ def _read_line(top: _Section) -> Line | None:
     window: tuple[int, int] | None = None
     if analysis is not _MISSING:
         valid = (isinstance(analysis, list) and len(analysis) == 2
-                 and all(isinstance(v, int) and not isinstance(v, bool) for v in analysis))
+                 and all(isinstance(v, int) and not isinstance(v, bool) and abs(v) <= MAX_COUNT for v in analysis))
         if not valid or not 1 <= analysis[0] <= analysis[1] <= (spans or analysis[1]):
             limit = f'1 ≤ first ≤ last ≤ {spans}' if spans else '1 ≤ first ≤ last ≤ spans'
-            s.error('analysis_spans', f'got {analysis!r}; expected [first, last] span numbers with {limit}')
+            s.error('analysis_spans', f'got {shown(analysis)}; expected [first, last] span numbers with {limit}')
         else:
             window = (analysis[0], analysis[1])
     if presag is not None and system_height is not None and presag >= system_height:
@@ -562,19 +579,14 @@ def _read_safety(top: _Section) -> SafetyLimits | None:
     return None if any(v is None for v in values) else SafetyLimits(*values)  # type: ignore[arg-type]
 
 
-def _yaml_place(problem: yaml.YAMLError) -> str:
-    """Where in its text a YAML error is (' at line L, column C'), or '' if it does not say."""
-    mark = getattr(problem, 'problem_mark', None)
-    return '' if mark is None else f' at line {mark.line + 1}, column {mark.column + 1}'
-
-
 def parse_scenario(text: str, source: str = '<string>') -> Scenario:
-    """Parse and validate a scenario from YAML text; raise ConfigError listing every problem found."""
+    """Parse and validate a scenario from YAML text; raise ConfigError listing every problem found. The text
+    is read within the limits of catenary_sim.input_limits, and the model it implies is checked against
+    MAX_DOFS before anything is built."""
     try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as problem:
-        raise ConfigError(source, [f'not valid YAML{_yaml_place(problem)}: '
-                                   f'{getattr(problem, "problem", None) or problem}']) from None
+        data = load_yaml(text)
+    except InputLimitError as problem:
+        raise ConfigError(source, [str(problem)]) from None
     errors: list[str] = []
     top = _Section(data, '', errors)
     name = top.text('name')
@@ -595,10 +607,48 @@ def parse_scenario(text: str, source: str = '<string>') -> Scenario:
             and discretisation.wire_element == 'string':
         errors.append("line.anchors: got 'clamped'; string wires have no rotations to clamp (expected 'pinned', "
                       "or model.wire_element: beam)")
+    if not errors:
+        errors += _check_model_size(line, discretisation, droppers)  # type: ignore[arg-type]
     if errors:
         raise ConfigError(source, errors)
     return Scenario(name, description, line, discretisation, contact_wire, messenger_wire,  # type: ignore
                     droppers, steady_arms, support_stiffness, damping, pantograph, train, text, safety)
+
+
+def model_dofs(line: Line, discretisation: Discretisation, droppers: Droppers, spans: int) -> float:
+    """The DOFs (both wires, before constraints) of a model of ``spans`` spans, counted as
+    catenary_sim.mesh.build_mesh places its nodes, in floating point so that absurd inputs give a large
+    number rather than an overflow or an allocation."""
+    from catenary_sim.elements import ELEMENTS
+
+    key_points = (0.0, *droppers.positions_in_span, line.span_length)
+    elements_per_span = sum(_elements_between(a, b, discretisation.element_length)
+                            for a, b in zip(key_points[:-1], key_points[1:]))
+    return 2.0 * ELEMENTS[discretisation.wire_element].dofs_per_node * (spans * elements_per_span + 1)
+
+
+def _elements_between(a: float, b: float, element_length: float) -> float:
+    """Elements build_mesh puts between key points ``a`` and ``b`` (m): as many of at most ``element_length``
+    as fill it (at least one); a float, exact while it is below 2⁵³."""
+    ratio = (b - a) / element_length
+    return float(max(1, math.ceil(ratio - 1e-9))) if ratio < 2.0**53 else ratio
+
+
+def integrated_spans(line: Line) -> int:
+    """The spans a model of the line holds at most: the whole line (statics and modal analysis assemble it
+    whole), or an endless line's window."""
+    return line.spans if line.spans is not None else line.window_spans  # type: ignore[return-value]
+
+
+def _check_model_size(line: Line, discretisation: Discretisation, droppers: Droppers) -> list[str]:
+    """The problem (a sentence, in a list) of a model beyond MAX_DOFS, naming what sets its size."""
+    spans = integrated_spans(line)
+    dofs = model_dofs(line, discretisation, droppers, spans)
+    if dofs <= MAX_DOFS:
+        return []
+    return [f'model.element_length: {discretisation.element_length:.3g} m on {spans} spans of '
+            f'{line.span_length:.3g} m makes {dofs:.3g} DOFs; a model is limited to {MAX_DOFS} DOFs '
+            '(MAX_DOFS): a longer element_length, fewer spans or line.window_spans with spans: endless']
 
 
 def scenario_path(name_or_path: str | Path) -> Path:
@@ -617,7 +667,11 @@ def scenario_path(name_or_path: str | Path) -> Path:
 def load_scenario(name_or_path: str | Path = DEFAULT_SCENARIO) -> Scenario:
     """Load a scenario file, or a shipped scenario by name; raise ConfigError on any problem."""
     path = scenario_path(name_or_path)
-    return parse_scenario(path.read_text(encoding='utf-8'), str(path))
+    try:
+        text = read_text(path)
+    except InputLimitError as problem:
+        raise ConfigError(str(path), [str(problem)]) from None
+    return parse_scenario(text, str(path))
 
 
 
@@ -630,7 +684,7 @@ def with_values(scenario: Scenario, values: dict[str, Any], label: str = 'change
     ``{'pantograph.masses[2]': 6.2}`` for one entry of a list, counted from 0), validated as a file would be;
     its text is rewritten, so a recording of it reproduces it. A path into a value that is not a mapping, or
     an index past a list's end, is a ConfigError naming the path."""
-    data = yaml.safe_load(scenario.source_text)
+    data = load_yaml(scenario.source_text)
     source = f'{scenario.name} ({label})'
     for path, value in values.items():
         *sections, key = path.split('.')
@@ -638,7 +692,7 @@ def with_values(scenario: Scenario, values: dict[str, Any], label: str = 'change
         for depth, section in enumerate(sections):
             node = node.setdefault(section, {})
             if not isinstance(node, dict):
-                raise ConfigError(source, [f"{'.'.join(sections[:depth + 1])}: got {node!r}; the path {path} "
+                raise ConfigError(source, [f"{'.'.join(sections[:depth + 1])}: got {shown(node)}; the path {path} "
                                            'leads into a value that is not a mapping'])
         indexed = _INDEXED.match(key)
         if indexed is None:

@@ -29,6 +29,10 @@ DEFAULT_MODAL_FMAX = 100.0
 """Hz: the modal scheme keeps every mode below this by default."""
 STABILITY_MARGIN = 0.9
 """Fraction of the stable step an explicit scheme uses when the catenary step is chosen automatically."""
+MAX_SUBSTEPS = 100_000
+"""The most catenary sub-steps per exchange step, given or from the stable step (the shipped scenarios take 1
+to 20): beyond it a run of a second takes days, and the sub-steps' arrays of a stable step of 1e-12 s (a stiff
+spring on a tiny mass) would take gigabytes."""
 NEWMARK_STEP = 0.5e-3
 """s: Newmark's default step (at most; it divides the exchange step). From the convergence study of
 bench/contact_statistics.py --newmark-steps: the coarsest step whose σ lies within 0.3 % of the halved
@@ -160,6 +164,12 @@ class CatenaryDynamics:
         if time_step is None:
             limit = min(exchange_step, STABILITY_MARGIN * self.stable_step,
                         NEWMARK_STEP if scheme == 'newmark' else math.inf)
+            substeps = exchange_step / limit if limit > 0 else math.inf
+            if not substeps <= MAX_SUBSTEPS:                 # NaN too
+                raise StepError(f'catenary time step: the stable step is {self.stable_step:.3g} s, which makes '
+                                f'{substeps:.3g} sub-steps per exchange step of {exchange_step:g} s, '
+                                f'beyond the limit {MAX_SUBSTEPS} (MAX_SUBSTEPS): a stiff spring on a small mass '
+                                '(steady arms, supports, droppers) or a very short element')
             self.substeps = math.ceil(exchange_step / limit - 1e-9)
         elif not time_step > 0:
             raise StepError(f'catenary time step: got {time_step} s; expected a step > 0 s')

@@ -28,7 +28,7 @@ from catenary_sim.nodes.relay import SERVICE_WAIT, RelayNode, RelaySettings, mak
 from catenary_sim.recording import HIL_KEY, SCENARIO_KEY, SETTINGS_KEY, Recorder, SeriesCollector, open_recorder
 from catenary_sim.nodes.rig import attach_emulated_rig
 from catenary_sim.rig import RigSettings
-from catenary_sim.simulation import CatenarySide, RunError, RunSettings, make_pantographs
+from catenary_sim.simulation import CatenarySide, RunError, RunSettings, make_pantographs, require_valid_settings
 from catenary_sim.statistics import contact_statistics
 from catenary_sim.steppers import ModalStepper
 from catenary_sim.transport import Transport
@@ -81,6 +81,7 @@ def record_run(scenario: Scenario, settings: RunSettings, directory: Path, trans
         raise FileExistsError(f'--out: {directory} exists; a run writes a new directory (remove it or choose '
                               'another)')
     started = time.perf_counter()
+    require_valid_settings(scenario, settings)
     side = CatenarySide(build_model(scenario, window_spans(scenario.line)), settings)
     collector = SeriesCollector()
     custom = {SCENARIO_KEY: scenario.source_text, SETTINGS_KEY: json.dumps(dataclasses.asdict(settings))}

@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from catenary_sim.config import Scenario
-from catenary_sim.dynamics import DEFAULT_MODAL_FMAX, CatenaryDynamics, WireState, exchange_step_ns
+from catenary_sim.config import BYTES_PER_DOF, Scenario, model_dofs
+from catenary_sim.dynamics import DEFAULT_MODAL_FMAX, MAX_SUBSTEPS, CatenaryDynamics, WireState, exchange_step_ns
 from catenary_sim.mesh import Array
 from catenary_sim.model import CatenaryModel
 from catenary_sim.pantograph import CONTACT_MODELS, ContactState, PantographDynamics, static_equilibrium
@@ -22,6 +22,18 @@ from catenary_sim.units import to_kmh
 
 DEFAULT_EXCHANGE_STEP = 1e-3
 """s: the lock-step exchange step Δtₓ (docs/DESIGN.md §4)."""
+
+
+MAX_EXCHANGE_STEPS = 10_000_000
+"""The most exchange steps of one run: 10⁴ s of simulated time at the 1 ms default step (an hour's run goes
+over 400 km of line at 150 km/h), hours of wall time. A speed of 1e-300 m/s once asked for 1e302 steps."""
+BYTES_PER_PANTOGRAPH_STEP = 1024
+"""Memory (bytes) a run holds per exchange step and pantograph until its statistics are computed
+(catenary_sim.recording.SeriesCollector: the wire state, the force and the supports' uplift of each step)."""
+MAX_RUN_MEMORY = 8 * 2**30
+"""Bytes: the most memory a run's estimate (its model's DOFs × BYTES_PER_DOF and its steps × pantographs ×
+BYTES_PER_PANTOGRAPH_STEP) may reach. A fixed cap rather than a share of this machine's memory, so that a run
+accepted in CI is accepted everywhere; 8 GiB is a workstation's share, far above the shipped runs' 0.3 GB."""
 
 
 class RunError(ValueError):
@@ -76,6 +88,11 @@ def check_settings(scenario: Scenario, settings: RunSettings) -> list[str]:
                         'spacing > 0 m')
     if settings.max_misses is not None and settings.max_misses < 0:
         problems.append(f'max_misses: got {settings.max_misses}; expected a count ≥ 0')
+    if settings.catenary_time_step is not None and settings.catenary_time_step > 0 \
+            and settings.exchange_step / settings.catenary_time_step > MAX_SUBSTEPS:
+        problems.append(f'catenary time step: got {settings.catenary_time_step:.3g} s; it makes '
+                        f'{settings.exchange_step / settings.catenary_time_step:.3g} sub-steps per exchange step '
+                        f'of {settings.exchange_step:g} s, beyond the limit {MAX_SUBSTEPS} (MAX_SUBSTEPS)')
     if settings.stepper not in STEPPERS:
         problems.append(f'stepper: got {settings.stepper!r}; expected one of {", ".join(STEPPERS)}')
     if settings.contact not in CONTACT_MODELS:
@@ -98,14 +115,42 @@ def check_settings(scenario: Scenario, settings: RunSettings) -> list[str]:
                         f'window ({line.analysis_window[0]:g}-{line.analysis_window[1]:g} m); every pantograph must '
                         'run into the window from before it (start earlier, or analyse later spans)')
     elif settings.speed > 0 and settings.exchange_step > 0:
-        steps = exchange_steps(start, end, settings)
-        leading = start + (settings.pantographs - 1) * settings.spacing + settings.speed * steps * \
-            settings.exchange_step
-        if leading > line.length:
-            problems.append(f'pantographs: the leading pantograph would reach x = {leading:g} m, past the end '
-                            f'of the line at {line.length:g} m ({settings.pantographs} pantographs '
-                            f'{settings.spacing:g} m apart); shorten the train or the run')
+        problems += _check_run_length(scenario, settings, start, end)
     return problems
+
+
+def _check_run_length(scenario: Scenario, settings: RunSettings, start: float, end: float) -> list[str]:
+    """The problems of a run from ``start`` to ``end`` (m) by its length: beyond MAX_EXCHANGE_STEPS, a memory
+    estimate beyond MAX_RUN_MEMORY, a leading pantograph running off the line."""
+    line = scenario.line
+    steps_needed = (end - start) / (settings.speed * settings.exchange_step)     # a float: it may be 1e302
+    if steps_needed > MAX_EXCHANGE_STEPS:
+        return [f'steps: {end - start:.3g} m at {settings.speed:.3g} m/s in exchange steps of '
+                f'{settings.exchange_step:.3g} s makes {steps_needed:.3g} steps; a run is limited to '
+                f'{MAX_EXCHANGE_STEPS} (MAX_EXCHANGE_STEPS): a higher speed, a longer exchange step or a '
+                'shorter run']
+    steps = exchange_steps(start, end, settings)
+    problems = []
+    dofs = model_dofs(line, scenario.discretisation, scenario.droppers, line.window_spans or line.spans)  # type: ignore
+    memory = dofs * BYTES_PER_DOF + steps * settings.pantographs * BYTES_PER_PANTOGRAPH_STEP
+    if memory > MAX_RUN_MEMORY:
+        problems.append(f'memory: {dofs:.3g} DOFs and {steps} steps of {settings.pantographs} pantographs need '
+                        f'about {memory / 2**30:.3g} GiB; a run is limited to {MAX_RUN_MEMORY / 2**30:g} GiB '
+                        '(MAX_RUN_MEMORY): a coarser mesh, a shorter run or fewer pantographs')
+    leading = start + (settings.pantographs - 1) * settings.spacing + settings.speed * steps * settings.exchange_step
+    if leading > line.length:
+        problems.append(f'pantographs: the leading pantograph would reach x = {leading:g} m, past the end '
+                        f'of the line at {line.length:g} m ({settings.pantographs} pantographs '
+                        f'{settings.spacing:g} m apart); shorten the train or the run')
+    return problems
+
+
+def require_valid_settings(scenario: Scenario, settings: RunSettings) -> None:
+    """Raise RunError with every problem of ``check_settings``, if any: called before a run's model is built
+    (its size and length are checked there) and again by CatenarySide."""
+    problems = check_settings(scenario, settings)
+    if problems:
+        raise RunError('; '.join(problems))
 
 
 def exchange_steps(start: float, end: float, settings: RunSettings) -> int:
@@ -151,9 +196,7 @@ class CatenarySide:
         """``dynamics``: one shared by a batch of runs of this model (catenary_sim.batch), on which this run's
         static start is computed (its stepper's state is then this run's start); by default the run's own."""
         scenario = model.scenario
-        problems = check_settings(scenario, settings)
-        if problems:
-            raise RunError('; '.join(problems))
+        require_valid_settings(scenario, settings)
         self.model = model
         self.settings = settings
         self.exchange_ns = exchange_step_ns(settings.exchange_step)

@@ -44,6 +44,11 @@ UNITS: dict[str, dict[str, float]] = {
 
 SI_UNIT = {kind: next(unit for unit, factor in table.items() if factor == 1.0) for kind, table in UNITS.items()}
 
+MAX_MAGNITUDE = 1e15
+"""The largest magnitude of a quantity in SI. The largest value of a catenary is a stiffness standing in for a
+rigid part (about 1e9 N/m); 1e15 of any unit here is a typo, and refusing it where it is read keeps what
+follows it finite (a 400-digit integer overflows a float; 1e300 m of span overflows on squaring)."""
+
 _QUANTITY = re.compile(r'^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(\S.*?)?\s*$')
 
 
@@ -60,6 +65,10 @@ def to_si(value: object, kind: str) -> float:
     allowed = ', '.join(UNITS[kind])
     if isinstance(value, bool):
         raise UnitError(f'expected a {kind} (a number in {SI_UNIT[kind]}, or a string with a unit: {allowed})')
+    too_large = UnitError(f'expected a {kind} of magnitude ≤ {MAX_MAGNITUDE:g} {SI_UNIT[kind]}'.rstrip()
+                          + ' (MAX_MAGNITUDE)')
+    if isinstance(value, int) and abs(value) > MAX_MAGNITUDE:      # before float(): it may overflow
+        raise too_large
     if isinstance(value, (int, float)):
         number = float(value)
     elif isinstance(value, str) and (match := _QUANTITY.match(value)):
@@ -74,4 +83,6 @@ def to_si(value: object, kind: str) -> float:
         raise UnitError(f'expected a {kind} (a number in {SI_UNIT[kind]}, or a string with a unit: {allowed})')
     if not math.isfinite(number):
         raise UnitError(f'expected a finite {kind}')
+    if abs(number) > MAX_MAGNITUDE:
+        raise too_large
     return number
