@@ -22,7 +22,8 @@ from catenary_sim.rig import RigSettings
 from catenary_sim.batch import run_batch
 from catenary_sim.cli.types import finite, positive, speed_kmh, speed_list, whole
 from catenary_sim.runner import RunResult, run_in_process
-from catenary_sim.simulation import DEFAULT_EXCHANGE_STEP, RunError, RunSettings, run_span, validity_warnings
+from catenary_sim.simulation import (DEFAULT_EXCHANGE_STEP, RunError, RunSettings, require_valid_settings, run_span,
+                                     validity_warnings)
 from catenary_sim.steppers import STEPPERS
 from catenary_sim.units import KMH, to_kmh
 
@@ -163,9 +164,10 @@ def settings_from_args(scenario: Any, args: argparse.Namespace, speed_kmh: float
         raise RunError(f'--max-misses: got {args.max_misses}; it limits the deadline misses of a paced run, '
                        'so it needs --real-time')
     duration = getattr(args, 'duration', None)
-    if duration is None:
-        return settings
-    return dataclasses.replace(settings, end=run_span(scenario, settings)[0] + settings.speed * duration)
+    if duration is not None:
+        settings = dataclasses.replace(settings, end=run_span(scenario, settings)[0] + settings.speed * duration)
+    require_valid_settings(scenario, settings)      # before anything is built or printed
+    return settings
 
 
 def default_directory(name: str, settings: RunSettings, relay: RelaySettings | None = None) -> Path:
