@@ -65,7 +65,12 @@ CLI_DURATION = '0.005'
 """s of simulated time of a CLI run of pantocat or the EN case (5 exchange steps)."""
 CASE_TIMEOUT = 10.0
 """s: the bound of one in-process case (loading, checks and mesh take milliseconds)."""
-CLI_TIMEOUT = 90.0
+WORKER_START_TIMEOUT = 120.0
+"""s: the bound of the worker's start (importing catenary_sim and numba: seconds, tens on a loaded machine),
+which the cases' bound does not include."""
+READY = 'ready'
+"""The worker's first line, once it has imported what the cases need."""
+CLI_TIMEOUT = 60.0
 """s: the bound of one CLI case (seed_tgv's whole run takes about 10 s on a loaded 2-core machine)."""
 WORKER_MEMORY = 4 * 2**30
 """Bytes of address space of the in-process worker and of each CLI run: what a case that asks for terabytes
@@ -328,9 +333,12 @@ def check_case(path: str, argv: list[str]) -> None:
 
 
 def worker() -> None:
-    """Answer cases from stdin until it closes: {"outcome": ..., "message": ...} per case."""
+    """Answer cases from stdin until it closes: {"outcome": ..., "message": ...} per case, after a line READY
+    once the modules are imported."""
     from catenary_sim.config import ConfigError
     from catenary_sim.simulation import RunError
+    import catenary_sim.cli.run  # noqa: F401  (imported before the first case's bound starts)
+    print(READY, flush=True)
     for request in sys.stdin:
         case = json.loads(request)
         try:
@@ -358,21 +366,30 @@ class Worker:
         self.process: subprocess.Popen | None = None
 
     def start(self) -> subprocess.Popen:
+        """The worker, started (and waited for, up to WORKER_START_TIMEOUT) if it is not running."""
         if self.process is None:
-            self.process = subprocess.Popen([sys.executable, __file__, '--worker'], stdin=subprocess.PIPE,
-                                            stdout=subprocess.PIPE, text=True, preexec_fn=_limit_memory,
-                                            env=_environment())
+            self.process = subprocess.Popen([sys.executable, __file__, '--worker', '--checkout', str(CHECKOUT)],
+                                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                                            preexec_fn=_limit_memory, env=_environment())
+            if self._read_line(WORKER_START_TIMEOUT).strip() != READY:
+                self.stop()
+                raise RuntimeError(f'the fuzz worker did not start within {WORKER_START_TIMEOUT:g} s')
         return self.process
+
+    def _read_line(self, timeout: float) -> str:
+        """The worker's next line, or '' if none comes within ``timeout`` s."""
+        assert self.process is not None and self.process.stdout is not None
+        with selectors.DefaultSelector() as selector:
+            selector.register(self.process.stdout, selectors.EVENT_READ)
+            ready = selector.select(timeout)
+        return self.process.stdout.readline() if ready else ''
 
     def ask(self, path: Path, argv: list[str], timeout: float) -> tuple[str, str]:
         process = self.start()
         assert process.stdin is not None and process.stdout is not None
         process.stdin.write(json.dumps({'path': str(path), 'argv': argv}) + '\n')
         process.stdin.flush()
-        with selectors.DefaultSelector() as selector:
-            selector.register(process.stdout, selectors.EVENT_READ)
-            ready = selector.select(timeout)
-        answer = process.stdout.readline() if ready else ''
+        answer = self._read_line(timeout)
         if answer:
             result = json.loads(answer)
             return result['outcome'], result['message']
