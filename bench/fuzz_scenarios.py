@@ -25,7 +25,8 @@ address space limited (``WORKER_MEMORY``) and a time bound per case; a case ends
 
 A sample of the cases (every ``--cli-every``-th) also goes through ``catenary-sim run`` in a subprocess
 (seed_tgv's whole run, a few seconds; pantocat's and the EN case's first ``CLI_DURATION`` s; the safety limits
-off, since a safe hold is a run's outcome, not an input's), and ends ok with exit status 0, a clean error
+off, since a safe hold is a run's outcome, not an input's), or one in STATICS_EVERY of them through
+``catenary-sim statics``, and ends ok with exit status 0, a clean error
 with exit status 2 and its error as above (an unclear error beyond its bounds), a traceback with any other
 exit status or "Traceback" on stderr, a hang past the bound.
 
@@ -80,6 +81,9 @@ MAX_LINE = 400
 MAX_ERROR_LINES = 12
 """Lines of the longest clean error: a ConfigError's heading, its at most 10 problems (MAX_LISTED_ERRORS) and
 the count of the rest."""
+STATICS_EVERY = 4
+"""One CLI case in four without options goes through ``catenary-sim statics`` (the whole line assembled and
+solved) instead of ``run``."""
 DEFAULT_CASES = 2679
 DEFAULT_CLI_EVERY = 25
 """Every 25th case goes through the CLI: 108 of the campaign's 2 679."""
@@ -416,26 +420,29 @@ def _environment() -> dict[str, str]:
     return environment
 
 
-def run_cli(path: Path, case: Case, out: Path, timeout: float) -> tuple[str, str]:
-    """``catenary-sim run`` on a case in a subprocess: its outcome and its stderr's last lines."""
-    argv = [sys.executable, '-m', 'catenary_sim', 'run', '--scenario', str(path), '--no-safety-limits',
-            '--out', str(out), *case.argv]
-    if case.base != QUICK_SCENARIO and '--duration' not in case.argv:
-        argv += ['--duration', CLI_DURATION]
+def run_cli(path: Path, case: Case, out: Path, timeout: float, command: str = 'run') -> tuple[str, str]:
+    """``catenary-sim run`` (or ``statics``, for a case without options) on a case in a subprocess: its outcome
+    and its error lines."""
+    argv = [sys.executable, '-m', 'catenary_sim', command, '--scenario', str(path)]
+    if command == 'run':
+        argv += ['--no-safety-limits', '--out', str(out), *case.argv]
+        if case.base != QUICK_SCENARIO and '--duration' not in case.argv:
+            argv += ['--duration', CLI_DURATION]
     try:
         done = subprocess.run(argv, capture_output=True, text=True, timeout=timeout, preexec_fn=_limit_memory,
                               env=_environment(), cwd=out.parent)
     except subprocess.TimeoutExpired:
         return 'hang', f'no exit within {timeout:g} s'
     lines = [line for line in done.stderr.splitlines() if not line.startswith('catenary-sim: warning:')]
-    refusal = [i for i, line in enumerate(lines) if line.startswith('catenary-sim run: error: ')]
+    refusal = [i for i, line in enumerate(lines) if line.startswith(f'catenary-sim {command}: error: ')]
     errors = lines[refusal[0]:] if refusal else lines          # argparse's usage lines before its refusal
     message = '\n'.join(errors)
     if done.returncode == 0:
         return 'ok', ''
     if done.returncode != 2 or 'Traceback' in done.stderr:
         return 'traceback', f'exit {done.returncode}: {done.stderr[-2000:]}'
-    if errors and errors[0].startswith(('catenary-sim: ', 'catenary-sim run: error: ')) and clean_message(message):
+    if errors and errors[0].startswith(('catenary-sim: ', f'catenary-sim {command}: error: ')) \
+            and clean_message(message):
         return 'clean error', message
     return 'unclear error', message[-2000:]
 
@@ -483,7 +490,8 @@ def campaign(seed: int = 14, cases: int = DEFAULT_CASES, cli_every: int = DEFAUL
                 if outcome in FAILURES:
                     report.failures.append(('in process', outcome, f'#{index} {case.label}', message))
                 if cli_every and index % cli_every == 0:
-                    outcome, message = run_cli(path, case, folder / f'run{index:05d}', cli_timeout)
+                    command = 'statics' if not case.argv and index // cli_every % STATICS_EVERY == 1 else 'run'
+                    outcome, message = run_cli(path, case, folder / f'run{index:05d}', cli_timeout, command)
                     report.cli[outcome] += 1
                     if outcome in FAILURES:
                         report.failures.append(('CLI', outcome, f'#{index} {case.label}', message))
