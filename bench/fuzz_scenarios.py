@@ -39,6 +39,7 @@ takes about 25 min on a 2-core machine, most of it the CLI's runs. test/test_fuz
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import os
 import random
@@ -197,10 +198,13 @@ def _tree_mutation(rng: random.Random, data: Any) -> tuple[str, bytes]:
     return f'{where} = {shown}', _dump(data)
 
 
-def _alias_bomb(levels: int = 9) -> str:
+def alias_bomb(text: str, levels: int = 9) -> str:
+    """A scenario's text with a "billion laughs" of 10^levels strings for its name (which the loader echoes
+    when it refuses it: a string is expected), the anchors in a key of their own before it."""
     lines = ['bomb:', '  l0: &l0 [lol, lol, lol, lol, lol, lol, lol, lol, lol, lol]']
     lines += [f'  l{i}: &l{i} [{", ".join([f"*l{i - 1}"] * 10)}]' for i in range(1, levels)]
-    return '\n'.join(lines) + '\n'
+    named = '\n'.join(f'name: *l{levels - 1}' if line.startswith('name:') else line for line in text.splitlines())
+    return '\n'.join(lines) + '\n' + named + '\n'
 
 
 def _text_mutation(rng: random.Random, text: str) -> tuple[str, bytes]:
@@ -221,7 +225,8 @@ def _text_mutation(rng: random.Random, text: str) -> tuple[str, bytes]:
         return f'mappings {depth} deep', data + ''.join(f'{"  " * i}k{i}:\n' for i in range(depth)).encode() + \
             f'{"  " * depth}leaf: 1\n'.encode()
     if kind == 'alias bomb':
-        return 'alias bomb', data + _alias_bomb(rng.choice((6, 9))).encode()
+        levels = rng.choice((6, 9))
+        return f'alias bomb of 10^{levels}', alias_bomb(text, levels).encode()
     if kind == 'self alias':
         return 'an alias of itself', data + b'loop: &loop [1, *loop]\n'
     if kind == 'big file':
@@ -341,7 +346,7 @@ def worker() -> None:
     once the modules are imported."""
     from catenary_sim.config import ConfigError
     from catenary_sim.simulation import RunError
-    import catenary_sim.cli.run  # noqa: F401  (imported before the first case's bound starts)
+    importlib.import_module('catenary_sim.cli.run')      # what check_case imports, before the first bound starts
     print(READY, flush=True)
     for request in sys.stdin:
         case = json.loads(request)

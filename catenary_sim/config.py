@@ -36,8 +36,8 @@ MAX_COUNT = 1_000_000
 """The largest integer a scenario's counts take (spans, pantographs, window spans, span numbers): a million
 spans is a line round the Earth 1.4 times at 35 m; a count beyond it is a typo, refused as it is read."""
 MAX_DOFS = 1_000_000
-"""The most degrees of freedom (both wires, before constraints) a scenario's model may have: about 28 times
-PantoCat on its converged 0.125 m mesh (35 200) and 7 times on the finest of bench/mesh_convergence.py. A
+"""The most degrees of freedom (both wires, before constraints) a scenario's model may have: 28 times
+PantoCat on its converged 0.125 m mesh (35 204 DOFs) and 14 times on a 0.0625 m mesh (70 404). A
 model takes about BYTES_PER_DOF each to build and run, so this is about 4 GB; checked before the mesh is
 built, from the line, the droppers and the element length."""
 BYTES_PER_DOF = 4096

@@ -7,8 +7,8 @@ attack (a YAML alias bomb), and each kind is refused where it is read, in a sent
 
 - the file's size (``MAX_FILE_BYTES``), before it is read, and its encoding (strict UTF-8, the byte offset of
   the first bad byte named);
-- the YAML tree: nesting depth (``MAX_NESTING_DEPTH``; PyYAML's composer recurses, and 500 levels overflow
-  Python's stack), aliases (``MAX_ALIASES``) and the nodes the tree expands to with its aliases followed
+- the YAML tree: nesting depth (``MAX_NESTING_DEPTH``; PyYAML's composer recurses, and 494 levels of lists
+  overflow Python's stack), aliases (``MAX_ALIASES``) and the nodes the tree expands to with its aliases followed
   (``MAX_EXPANDED_NODES``: a "billion laughs" file of a few hundred bytes expands to 10⁹ nodes when printed
   or copied), duplicate keys (YAML leaves them undefined; PyYAML keeps the last silently);
 - numbers: a literal of more than ``MAX_NUMBER_CHARACTERS`` characters (Python refuses to convert integers
@@ -31,7 +31,7 @@ MAX_FILE_BYTES = 1_000_000
 and more is not a hand-written scenario (a file of 10 MB took minutes and gigabytes to refuse)."""
 MAX_NESTING_DEPTH = 20
 """Levels of nested mappings and lists. A scenario has 3 (``pantograph.static_uplift.constant``); Python's
-default recursion limit of 1 000 frames is reached by PyYAML's composer at about 330 levels."""
+default recursion limit of 1 000 frames is reached by PyYAML's composer at 494 levels of lists."""
 MAX_ALIASES = 100
 """YAML aliases (``*name``) in one file: enough to share every value of a scenario by reference."""
 MAX_EXPANDED_NODES = 100_000

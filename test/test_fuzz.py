@@ -80,7 +80,8 @@ def test_a_file_of_10_mb_is_refused_before_it_is_read(tmp_path):
 
 
 def test_an_alias_bomb_is_refused_before_it_expands(tmp_path):
-    error = refused(SEED_TGV + fuzz_scenarios._alias_bomb(9), tmp_path)
+    # the name a list of 10⁹ strings: refusing it (a string is expected) printed all of them
+    error = refused(fuzz_scenarios.alias_bomb(SEED_TGV, 9), tmp_path)
     assert error == f'its aliases expand it to more than {MAX_EXPANDED_NODES} nodes (MAX_EXPANDED_NODES)'
 
 
