@@ -23,8 +23,9 @@ address space limited (``WORKER_MEMORY``) and a time bound per case; a case ends
 - a traceback: any other exception, or the worker dying;
 - a hang: no answer within the bound.
 
-A sample of the cases (every ``--cli-every``-th) also goes through ``catenary-sim run`` in a subprocess
-(seed_tgv's whole run, a few seconds; pantocat's and the EN case's first ``CLI_DURATION`` s; the safety limits
+A sample of the cases (every ``--cli-every``-th) also goes through ``catenary-sim run`` in the worker, by
+the script's entry point (``catenary_sim.cli.main``, argparse's exits included; in a process of its own each
+would spend most of its time importing: 20-30 s on a loaded 2-core machine) (seed_tgv's whole run, a few seconds; pantocat's and the EN case's first ``CLI_DURATION`` s; the safety limits
 off, since a safe hold is a run's outcome, not an input's), or one in STATICS_EVERY of them through
 ``catenary-sim statics``, and ends ok with exit status 0, a clean error
 with exit status 2 and its error as above (an unclear error beyond its bounds), a traceback with any other
@@ -39,7 +40,9 @@ takes about 25 min on a 2-core machine, most of it the CLI's runs. test/test_fuz
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import io
 import json
 import os
 import random
@@ -346,10 +349,14 @@ def worker() -> None:
     once the modules are imported."""
     from catenary_sim.config import ConfigError
     from catenary_sim.simulation import RunError
-    importlib.import_module('catenary_sim.cli.run')      # what check_case imports, before the first bound starts
+    importlib.import_module('catenary_sim.cli')     # what check_case and run_cli import, before the first bound
     print(READY, flush=True)
     for request in sys.stdin:
         case = json.loads(request)
+        if 'cli' in case:
+            outcome, message = run_cli(case['cli'])
+            print(json.dumps({'outcome': outcome, 'message': message}), flush=True)
+            continue
         try:
             check_case(case['path'], case['argv'])
             answer = {'outcome': 'ok', 'message': ''}
@@ -394,9 +401,17 @@ class Worker:
         return self.process.stdout.readline() if ready else ''
 
     def ask(self, path: Path, argv: list[str], timeout: float) -> tuple[str, str]:
+        """The outcome and message of a case in process (check_case), within ``timeout`` s."""
+        return self._request({'path': str(path), 'argv': argv}, timeout)
+
+    def ask_cli(self, argv: list[str], timeout: float) -> tuple[str, str]:
+        """The outcome and message of ``catenary-sim ARGV`` (run_cli), within ``timeout`` s."""
+        return self._request({'cli': argv}, timeout)
+
+    def _request(self, request: dict[str, Any], timeout: float) -> tuple[str, str]:
         process = self.start()
         assert process.stdin is not None and process.stdout is not None
-        process.stdin.write(json.dumps({'path': str(path), 'argv': argv}) + '\n')
+        process.stdin.write(json.dumps(request) + '\n')
         process.stdin.flush()
         answer = self._read_line(timeout)
         if answer:
@@ -425,28 +440,37 @@ def _environment() -> dict[str, str]:
     return environment
 
 
-def run_cli(path: Path, case: Case, out: Path, timeout: float, command: str = 'run') -> tuple[str, str]:
-    """``catenary-sim run`` (or ``statics``, for a case without options) on a case in a subprocess: its outcome
-    and its error lines."""
-    argv = [sys.executable, '-m', 'catenary_sim', command, '--scenario', str(path)]
+def cli_argv(path: Path, case: Case, out: Path, command: str = 'run') -> list[str]:
+    """The ``catenary-sim`` arguments of a case: ``run`` (or ``statics``, for a case without options)."""
+    argv = [command, '--scenario', str(path)]
     if command == 'run':
         argv += ['--no-safety-limits', '--out', str(out), *case.argv]
         if case.base != QUICK_SCENARIO and '--duration' not in case.argv:
             argv += ['--duration', CLI_DURATION]
-    try:
-        done = subprocess.run(argv, capture_output=True, text=True, timeout=timeout, preexec_fn=_limit_memory,
-                              env=_environment(), cwd=out.parent)
-    except subprocess.TimeoutExpired:
-        return 'hang', f'no exit within {timeout:g} s'
-    lines = [line for line in done.stderr.splitlines() if not line.startswith('catenary-sim: warning:')]
-    refusal = [i for i, line in enumerate(lines) if line.startswith(f'catenary-sim {command}: error: ')]
+    return argv
+
+
+def run_cli(argv: list[str]) -> tuple[str, str]:
+    """``catenary-sim ARGV`` through the script's entry point (catenary_sim.cli.main) in this process: its
+    outcome and its error lines."""
+    from catenary_sim.cli import main
+    stderr = io.StringIO()
+    with contextlib.redirect_stderr(stderr), contextlib.redirect_stdout(io.StringIO()):
+        try:
+            code = main(argv)
+        except SystemExit as exit:                      # argparse's refusal
+            code = exit.code
+        except BaseException:                           # noqa: BLE001: what the script would print and exit 1
+            return 'traceback', traceback.format_exc(limit=-3)[-2000:]
+    lines = [line for line in stderr.getvalue().splitlines() if not line.startswith('catenary-sim: warning:')]
+    refusal = [i for i, line in enumerate(lines) if line.startswith(f'catenary-sim {argv[0]}: error: ')]
     errors = lines[refusal[0]:] if refusal else lines          # argparse's usage lines before its refusal
     message = '\n'.join(errors)
-    if done.returncode == 0:
+    if code == 0:
         return 'ok', ''
-    if done.returncode != 2 or 'Traceback' in done.stderr:
-        return 'traceback', f'exit {done.returncode}: {done.stderr[-2000:]}'
-    if errors and errors[0].startswith(('catenary-sim: ', f'catenary-sim {command}: error: ')) \
+    if code != 2 or 'Traceback' in stderr.getvalue():
+        return 'traceback', f'exit {code}: {stderr.getvalue()[-2000:]}'
+    if errors and errors[0].startswith(('catenary-sim: ', f'catenary-sim {argv[0]}: error: ')) \
             and clean_message(message):
         return 'clean error', message
     return 'unclear error', message[-2000:]
@@ -496,7 +520,8 @@ def campaign(seed: int = 14, cases: int = DEFAULT_CASES, cli_every: int = DEFAUL
                     report.failures.append(('in process', outcome, f'#{index} {case.label}', message))
                 if cli_every and index % cli_every == 0:
                     command = 'statics' if not case.argv and index // cli_every % STATICS_EVERY == 1 else 'run'
-                    outcome, message = run_cli(path, case, folder / f'run{index:05d}', cli_timeout, command)
+                    argv = cli_argv(path, case, folder / f'run{index:05d}', command)
+                    outcome, message = worker_process.ask_cli(argv, cli_timeout)
                     report.cli[outcome] += 1
                     if outcome in FAILURES:
                         report.failures.append(('CLI', outcome, f'#{index} {case.label}', message))
