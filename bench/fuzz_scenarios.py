@@ -25,10 +25,12 @@ address space limited (``WORKER_MEMORY``) and a time bound per case; a case ends
 
 A sample of the cases (every ``--cli-every``-th) also goes through ``catenary-sim run`` in the worker, by
 the script's entry point (``catenary_sim.cli.main``, argparse's exits included; in a process of its own each
-would spend most of its time importing: 20-30 s on a loaded 2-core machine) (seed_tgv's whole run, a few seconds; pantocat's and the EN case's first ``CLI_DURATION`` s; the safety limits
-off, since a safe hold is a run's outcome, not an input's), or one in STATICS_EVERY of them through
+would spend most of its time importing: 20-30 s on a loaded 2-core machine): seed_tgv's whole run (a few
+seconds), pantocat's and the EN case's first ``CLI_DURATION`` s, the safety limits off (a safe hold is a
+run's outcome, not an input's); or, one in STATICS_EVERY of those without options, through
 ``catenary-sim statics``, and ends ok with exit status 0, a clean error
-with exit status 2 and its error as above (an unclear error beyond its bounds), a traceback with any other
+with exit status 2 and its error (stderr from its first ``catenary-sim:`` line on, after the progress of a
+run that had begun its set-up) as above, an unclear error beyond those bounds, a traceback with any other
 exit status or "Traceback" on stderr, a hang past the bound.
 
     python bench/fuzz_scenarios.py                          # the campaign: 2 679 cases, 108 through the CLI
@@ -463,15 +465,15 @@ def run_cli(argv: list[str]) -> tuple[str, str]:
         except BaseException:                           # noqa: BLE001: what the script would print and exit 1
             return 'traceback', traceback.format_exc(limit=-3)[-2000:]
     lines = [line for line in stderr.getvalue().splitlines() if not line.startswith('catenary-sim: warning:')]
-    refusal = [i for i, line in enumerate(lines) if line.startswith(f'catenary-sim {argv[0]}: error: ')]
-    errors = lines[refusal[0]:] if refusal else lines          # argparse's usage lines before its refusal
+    prefixes = ('catenary-sim: ', f'catenary-sim {argv[0]}: error: ')
+    first = [i for i, line in enumerate(lines) if line.startswith(prefixes)]
+    errors = lines[first[0]:] if first else lines     # after argparse's usage, or the progress of a run set up
     message = '\n'.join(errors)
     if code == 0:
         return 'ok', ''
     if code != 2 or 'Traceback' in stderr.getvalue():
         return 'traceback', f'exit {code}: {stderr.getvalue()[-2000:]}'
-    if errors and errors[0].startswith(('catenary-sim: ', f'catenary-sim {argv[0]}: error: ')) \
-            and clean_message(message):
+    if errors and errors[0].startswith(prefixes) and clean_message(message):
         return 'clean error', message
     return 'unclear error', message[-2000:]
 

@@ -137,6 +137,21 @@ class ContactPoints:
                              f'{self._x[0]:g} m ≤ x ≤ {self._x[-1]:g} m')
 
 
+def time_step_problem(exchange_step: float, time_step: float) -> str | None:
+    """What is wrong with a given catenary time step (s) for an exchange step (s), in a sentence, or None: it
+    must be > 0, divide the exchange step into whole sub-steps, and not into more than MAX_SUBSTEPS."""
+    if not time_step > 0:
+        return f'catenary time step: got {time_step} s; expected a step > 0 s'
+    if exchange_step / time_step > MAX_SUBSTEPS:
+        return (f'catenary time step: got {time_step:.3g} s; it makes {exchange_step / time_step:.3g} sub-steps per '
+                f'exchange step of {exchange_step:g} s, beyond the limit {MAX_SUBSTEPS} (MAX_SUBSTEPS)')
+    substeps = round(exchange_step / time_step)
+    if substeps < 1 or abs(substeps * time_step - exchange_step) > 1e-12 * exchange_step:
+        return (f'catenary time step: got {time_step} s; it must divide the exchange step {exchange_step} s into '
+                'whole sub-steps')
+    return None
+
+
 class CatenaryDynamics:
     """The catenary advanced one exchange step at a time under contact forces at moving points."""
 
@@ -171,13 +186,10 @@ class CatenaryDynamics:
                                 f'beyond the limit {MAX_SUBSTEPS} (MAX_SUBSTEPS): a stiff spring on a small mass '
                                 '(steady arms, supports, droppers) or a very short element')
             self.substeps = math.ceil(exchange_step / limit - 1e-9)
-        elif not time_step > 0:
-            raise StepError(f'catenary time step: got {time_step} s; expected a step > 0 s')
+        elif (problem := time_step_problem(exchange_step, time_step)) is not None:
+            raise StepError(problem)
         else:
             self.substeps = round(exchange_step / time_step)
-            if self.substeps < 1 or abs(self.substeps * time_step - exchange_step) > 1e-12 * exchange_step:
-                raise StepError(f'catenary time step: got {time_step} s; it must divide the exchange step '
-                                f'{exchange_step} s into whole sub-steps')
         self.time_step = exchange_step / self.substeps
         if scheme == 'modal' and modes is None:
             modes = compute_modes(model.stiffness, model.mass, fmax=modal_fmax)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from catenary_sim.config import BYTES_PER_DOF, Scenario, model_dofs
-from catenary_sim.dynamics import DEFAULT_MODAL_FMAX, MAX_SUBSTEPS, CatenaryDynamics, WireState, exchange_step_ns
+from catenary_sim.dynamics import DEFAULT_MODAL_FMAX, CatenaryDynamics, WireState, exchange_step_ns, time_step_problem
 from catenary_sim.mesh import Array
 from catenary_sim.model import CatenaryModel
 from catenary_sim.pantograph import CONTACT_MODELS, ContactState, PantographDynamics, static_equilibrium
@@ -88,11 +88,9 @@ def check_settings(scenario: Scenario, settings: RunSettings) -> list[str]:
                         'spacing > 0 m')
     if settings.max_misses is not None and settings.max_misses < 0:
         problems.append(f'max_misses: got {settings.max_misses}; expected a count ≥ 0')
-    if settings.catenary_time_step is not None and settings.catenary_time_step > 0 \
-            and settings.exchange_step / settings.catenary_time_step > MAX_SUBSTEPS:
-        problems.append(f'catenary time step: got {settings.catenary_time_step:.3g} s; it makes '
-                        f'{settings.exchange_step / settings.catenary_time_step:.3g} sub-steps per exchange step '
-                        f'of {settings.exchange_step:g} s, beyond the limit {MAX_SUBSTEPS} (MAX_SUBSTEPS)')
+    if settings.catenary_time_step is not None and settings.exchange_step > 0 and \
+            (problem := time_step_problem(settings.exchange_step, settings.catenary_time_step)) is not None:
+        problems.append(problem)
     if settings.stepper not in STEPPERS:
         problems.append(f'stepper: got {settings.stepper!r}; expected one of {", ".join(STEPPERS)}')
     if settings.contact not in CONTACT_MODELS:

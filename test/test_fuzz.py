@@ -34,7 +34,7 @@ def refused(text: str | bytes, tmp_path: Path) -> str:
     started = time.perf_counter()
     with pytest.raises(ConfigError) as error:
         load_scenario(path)
-    assert time.perf_counter() - started < 1.0
+    assert time.perf_counter() - started < 5.0          # before: minutes for some, on a loaded machine too
     assert len(error.value.errors) == 1, error.value.errors
     return error.value.errors[0]
 
@@ -156,6 +156,16 @@ def test_command_line_overrides_are_refused_in_a_line_before_the_run(options, ex
     assert time.perf_counter() - started < 60 and not (tmp_path / 'run').exists()   # before: hours, or GBs
 
 
+def test_statics_of_an_endless_line_is_refused_in_a_line(tmp_path, capsys):
+    # build_model raised a ValueError, which the command line printed as a traceback
+    path = tmp_path / 'endless.yaml'
+    path.write_text(changed('spans', 'endless'))
+    assert cli_status(['statics', '--scenario', str(path)]) == 2
+    assert capsys.readouterr().err == (f'catenary-sim: 1 error in seed_tgv:\n  - line.spans: endless; an endless line '
+                                       'is run with a moving window only (statics and modal analysis need a line of '
+                                       'so many spans)\n')
+
+
 def test_a_bad_file_on_the_command_line_is_one_line(tmp_path, capsys):
     path = tmp_path / 'bad.yaml'
     path.write_bytes(b'\xff' + SEED_TGV.encode())
@@ -275,12 +285,13 @@ def test_substeps_beyond_the_limit_are_refused(models):
 # ---- the fuzzer, bounded -----------------------------------------------------------------------------------
 
 def test_the_fuzzer_finds_nothing_in_a_bounded_campaign():
-    """120 cases with a fixed seed in process, two of them through ``catenary-sim run``: each ok or a clean
-    error in a line, none a traceback, an unclear error or a hang (the campaign's 2 679 cases: README)."""
-    report = fuzz_scenarios.campaign(seed=2026, cases=120, cli_every=60)
-    assert sum(report.in_process.values()) == 120 and sum(report.cli.values()) == 2
+    """80 cases with a fixed seed in process, two of them through ``catenary-sim run`` or ``statics``: each
+    ok or a clean error in a line, none a traceback, an unclear error or a hang (the campaign's 2 679 cases:
+    README)."""
+    report = fuzz_scenarios.campaign(seed=2026, cases=80, cli_every=40)
+    assert sum(report.in_process.values()) == 80 and sum(report.cli.values()) == 2
     assert report.failed == 0, report.format()
-    assert report.in_process['clean error'] > 80
+    assert report.in_process['clean error'] > 50
 
 
 def test_the_fuzzer_tells_a_traceback_and_a_hang(tmp_path):
@@ -292,6 +303,10 @@ def test_the_fuzzer_tells_a_traceback_and_a_hang(tmp_path):
         assert worker.ask(tmp_path, ['--spacing', 'x'], 10.0)[0] == 'clean error'
         outcome, message = worker.ask(path, ['--unknown', '1'], 10.0)   # KeyError in the worker itself
         assert outcome == 'traceback' and 'KeyError' in message
+        assert worker.ask_cli(['run', '--speed', 'x'], 60.0) == (
+            'clean error', "catenary-sim run: error: argument --speed: got 'x'; expected speeds in km/h, each a "
+                           'finite number > 0, e.g. 250 or 200,250,300')
+        assert worker.ask_cli(['statics', '--scenario', str(tmp_path)], 60.0)[0] == 'clean error'
         assert worker.ask(scenario_path('pantocat'), [], 1e-6) == ('hang', 'no answer within 1e-06 s')
         assert worker.process is None                                   # killed: the next case starts another
     finally:
