@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import copy
 import importlib
 import io
 import json
@@ -264,12 +265,13 @@ def make_cases(seed: int, count: int) -> list[Case]:
     """``count`` cases drawn with ``seed``: half tree mutations, a third text mutations, the rest overrides."""
     rng = random.Random(seed)
     texts = {name: (ROOT / 'config' / f'{name}.yaml').read_text(encoding='utf-8') for name in SCENARIOS}
+    trees = {name: yaml.safe_load(text) for name, text in texts.items()}
     cases = []
     for _ in range(count):
         base = rng.choice(SCENARIOS)
         draw = rng.random()
         if draw < 0.5:
-            label, content = _tree_mutation(rng, yaml.safe_load(texts[base]))
+            label, content = _tree_mutation(rng, copy.deepcopy(trees[base]))
             cases.append(Case(f'{base}: {label}', content, base=base))
         elif draw < 0.83:
             label, content = _text_mutation(rng, texts[base])
