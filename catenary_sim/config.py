@@ -21,6 +21,7 @@ from catenary_sim.input_limits import InputLimitError, cut, load_yaml, read_text
 from catenary_sim.units import SI_UNIT, UnitError, to_si
 
 DEFAULT_SCENARIO = 'pantocat'
+"""The scenario a command runs when it is given none."""
 ANCHORS = ('pinned', 'clamped')
 """Boundary conditions at the line's ends (Line.anchors)."""
 MIN_WINDOW_SPANS = 3
@@ -41,7 +42,7 @@ PantoCat on its converged 0.125 m mesh (35 204 DOFs) and 14 times on a 0.0625 m 
 model takes about BYTES_PER_DOF each to build and run, so this is about 4 GB; checked before the mesh is
 built, from the line, the droppers and the element length."""
 BYTES_PER_DOF = 4096
-"""Memory (bytes) a model takes per DOF, measured: PantoCat's 35 200 DOFs add about 100 MB to the
+"""Memory (bytes) a model takes per DOF, measured: PantoCat's 35 204 DOFs add about 100 MB to the
 interpreter's 200 MB (sparse matrices, form finding, the stepper's state, the compiled sub-steps)."""
 MAX_LISTED_ERRORS = 10
 """The most errors a ConfigError's message lists (all stay in its ``errors``); the rest are counted."""
