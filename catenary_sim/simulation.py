@@ -12,7 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from catenary_sim.config import BYTES_PER_DOF, Scenario, model_dofs
+from catenary_sim.config import BYTES_PER_DOF, MAX_COUNT, Scenario, model_dofs
+from catenary_sim.input_limits import shown
 from catenary_sim.dynamics import DEFAULT_MODAL_FMAX, CatenaryDynamics, WireState, exchange_step_ns, time_step_problem
 from catenary_sim.mesh import Array
 from catenary_sim.model import CatenaryModel
@@ -81,8 +82,9 @@ def check_settings(scenario: Scenario, settings: RunSettings) -> list[str]:
     problems = []
     if not settings.speed > 0:
         problems.append(f'speed: got {settings.speed} m/s; expected a speed > 0 m/s')
-    if settings.pantographs < 1:
-        problems.append(f'pantographs: got {settings.pantographs}; expected at least 1')
+    if not 1 <= settings.pantographs <= MAX_COUNT:
+        return [f'pantographs: got {shown(settings.pantographs)}; expected at least 1 and at most {MAX_COUNT} '
+                '(MAX_COUNT)']
     if settings.pantographs > 1 and not settings.spacing > 0:
         problems.append(f'spacing: got {settings.spacing} m; {settings.pantographs} pantographs need a '
                         'spacing > 0 m')

@@ -129,7 +129,12 @@ class SecondOrderSystem:
         scaled = (scale @ self.stiffness @ scale).tocsr()
         if self.size < 200:
             return math.sqrt(max(np.linalg.eigvalsh(scaled.toarray()).max(), 0.0))
-        largest = spla.eigsh(scaled, k=1, which='LA', return_eigenvectors=False, tol=1e-3, ncv=40)[0]
+        try:
+            largest = spla.eigsh(scaled, k=1, which='LA', return_eigenvectors=False, tol=1e-3, ncv=40)[0]
+        except spla.ArpackError as failure:       # e.g. masses 1e15 times below their stiffness per unit mass
+            raise StepError(f'catenary time step: the highest frequency, which sets the stable step, was not '
+                            f'found ({str(failure)[:60]}): are some masses far too small for their stiffness?'
+                            ) from None
         return math.sqrt(max(float(largest), 0.0))
 
 

@@ -49,6 +49,11 @@ MAX_MAGNITUDE = 1e15
 rigid part (about 1e9 N/m); 1e15 of any unit here is a typo, and refusing it where it is read keeps what
 follows it finite (a 400-digit integer overflows a float; 1e300 m of span overflows on squaring)."""
 
+MIN_MAGNITUDE = 1e-15
+"""The smallest magnitude of a quantity in SI other than zero: the smallest value of a catenary is a Rayleigh
+β of about 1e-5 s; a mass of 1e-300 kg/m is a typo, which made the stiffness scaled by the masses overflow
+and the stable step's eigen-solution fail."""
+
 _QUANTITY = re.compile(r'^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(\S.*?)?\s*$')
 
 
@@ -85,4 +90,7 @@ def to_si(value: object, kind: str) -> float:
         raise UnitError(f'expected a finite {kind}')
     if abs(number) > MAX_MAGNITUDE:
         raise too_large
+    if 0 < abs(number) < MIN_MAGNITUDE:
+        raise UnitError(f'expected a {kind} of 0 or of magnitude ≥ {MIN_MAGNITUDE:g} {SI_UNIT[kind]}'.rstrip()
+                        + ' (MIN_MAGNITUDE)')
     return number

@@ -91,9 +91,9 @@ def test_an_alias_of_itself_is_refused(tmp_path):
 
 @pytest.mark.parametrize('key, value, field', [
     ('span_length', '1e12 m', 'model.element_length: 0.125 m on 5 spans of 1e+12 m makes 8e+13 DOFs'),
-    ('element_length', '1e-300 m', 'model.element_length: 1e-300 m on 5 spans of 63 m makes 6.3e+302 DOFs')])
+    ('element_length', '1e-9 m', 'model.element_length: 1e-09 m on 5 spans of 63 m makes 6.3e+11 DOFs')])
 def test_a_model_beyond_max_dofs_is_refused_before_its_mesh_is_built(key, value, field, tmp_path):
-    # a span of 1e12 m asked for a 29 TiB array of nodes, elements of 1e-300 m for 1e302 of them
+    # a span of 1e12 m asked for a 29 TiB array of nodes, elements of 1e-9 m for 1e11 of them
     error = refused(changed(key, value), tmp_path)
     assert error.startswith(field) and f'limited to {MAX_DOFS} DOFs (MAX_DOFS)' in error
 
@@ -104,9 +104,19 @@ def test_a_count_beyond_max_count_is_refused(tmp_path):
     assert error == f'line.spans: got {10**12}; expected an integer ≥ 1 and ≤ {MAX_COUNT} (MAX_COUNT)'
 
 
+def test_values_of_1e_300_are_refused_where_they_are_read(tmp_path):
+    # elements of 1e-300 m asked for 1e302 nodes, a linear mass of 1e-300 kg/m failed ARPACK (the stable step)
+    for key, value in (('element_length', '1e-300 m'), ('linear_mass', '1e-300 kg/m'), ('speed', '1e-300 m/s')):
+        assert refused(changed(key, value), tmp_path).endswith(f"got '{value}'; expected a "
+                                                              f"{'linear mass' if 'kg' in value else key.split('_')[-1]} "
+                                                              f'of 0 or of magnitude ≥ 1e-15 {value.split()[1]} '
+                                                              '(MIN_MAGNITUDE)')
+
+
 def test_a_speed_of_1e_300_is_refused_by_its_number_of_steps(scenarios):
-    tgv = with_values(scenarios['seed_tgv'], {'train.speed': '1e-300 m/s'})
-    problem, = check_settings(tgv, RunSettings.from_scenario(tgv))
+    # --speed 1e-300 (km/h, not read by to_si): a run of 1e305 steps
+    tgv = scenarios['seed_tgv']
+    problem, = check_settings(tgv, RunSettings.from_scenario(tgv, speed=1e-300))
     assert problem.startswith('steps: 189 m at 1e-300 m/s in exchange steps of 0.001 s makes 1.89e+305 steps')
     assert f'limited to {MAX_EXCHANGE_STEPS} (MAX_EXCHANGE_STEPS)' in problem
 
@@ -138,7 +148,7 @@ def test_an_override_passes_the_same_checks(scenarios):
     with pytest.raises(ConfigError, match='MAX_COUNT'):
         with_values(scenarios['seed_tgv'], {'line.spans': 10**12})
     with pytest.raises(ConfigError, match='MAX_DOFS'):
-        with_values(scenarios['seed_tgv'], {'model.element_length': 1e-300})
+        with_values(scenarios['seed_tgv'], {'model.element_length': 1e-9})
     with pytest.raises(ConfigError, match='MAX_NUMBER_CHARACTERS'):
         with_values(scenarios['seed_tgv'], {'contact_wire.tension': 10**400})
 
@@ -261,6 +271,13 @@ def test_a_config_error_lists_at_most_max_listed_errors():
     assert len(error.value.errors) == MAX_LISTED_ERRORS + 5
     assert str(error.value).splitlines()[1:] [-1] == '  ... and 5 more (MAX_LISTED_ERRORS)'
     assert len(str(error.value).splitlines()) == MAX_LISTED_ERRORS + 2
+
+
+def test_pantographs_beyond_max_count_are_refused(scenarios):
+    # --pantographs of 20 digits overflowed a float in the train's length
+    tgv = scenarios['seed_tgv']
+    problem, = check_settings(tgv, RunSettings.from_scenario(tgv, pantographs=10**20, spacing=10.0))
+    assert problem == f'pantographs: got {10**20}; expected at least 1 and at most {MAX_COUNT} (MAX_COUNT)'
 
 
 def test_a_run_beyond_the_memory_estimate_is_refused(scenarios):
