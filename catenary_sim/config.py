@@ -17,7 +17,7 @@ from typing import Any
 
 import yaml
 
-from catenary_sim.input_limits import InputLimitError, cut, load_yaml, read_text, shown
+from catenary_sim.input_limits import MAX_SOURCE_CHARACTERS, InputLimitError, cut, load_yaml, read_text, shown
 from catenary_sim.units import SI_UNIT, UnitError, to_si
 
 DEFAULT_SCENARIO = 'pantocat'
@@ -58,7 +58,7 @@ class ConfigError(ValueError):
         listed = [f'  - {e}' for e in errors[:MAX_LISTED_ERRORS]]
         if len(errors) > MAX_LISTED_ERRORS:
             listed.append(f'  ... and {len(errors) - MAX_LISTED_ERRORS} more (MAX_LISTED_ERRORS)')
-        super().__init__(f'{count} in {cut(source)}:\n' + '\n'.join(listed))
+        super().__init__(f'{count} in {cut(source, MAX_SOURCE_CHARACTERS)}:\n' + '\n'.join(listed))
 
 
 @dataclass(frozen=True)
@@ -686,7 +686,7 @@ def with_values(scenario: Scenario, values: dict[str, Any], label: str = 'change
     its text is rewritten, so a recording of it reproduces it. A path into a value that is not a mapping, or
     an index past a list's end, is a ConfigError naming the path."""
     data = load_yaml(scenario.source_text)
-    source = f'{scenario.name} ({label})'
+    source = f'{cut(scenario.name)} ({label})'
     for path, value in values.items():
         *sections, key = path.split('.')
         node = data

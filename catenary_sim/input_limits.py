@@ -45,6 +45,9 @@ float (and one of 4 300 digits before Python refuses to read it)."""
 MAX_SHOWN_CHARACTERS = 80
 """Characters of a value echoed in an error message; longer ones are cut with '…' (a 228 kB value once filled
 the terminal)."""
+MAX_SOURCE_CHARACTERS = 4096
+"""Characters of the file an error names: a path in full (Linux's PATH_MAX); a scenario's name standing in
+for it is cut to MAX_SHOWN_CHARACTERS where it is used."""
 
 _REPR = reprlib.Repr()
 _REPR.maxstring = _REPR.maxother = _REPR.maxlong = MAX_SHOWN_CHARACTERS
@@ -206,6 +209,6 @@ def load_yaml(text: str) -> Any:
         raise InputLimitError(f'not valid YAML: {cut(str(problem))}') from None     # (e.g. 2026-13-01)
 
 
-def cut(text: str) -> str:
-    """``text`` cut to MAX_SHOWN_CHARACTERS characters with '…'."""
-    return text if len(text) <= MAX_SHOWN_CHARACTERS else text[:MAX_SHOWN_CHARACTERS - 1] + '…'
+def cut(text: str, limit: int = MAX_SHOWN_CHARACTERS) -> str:
+    """``text`` cut to ``limit`` characters with '…'."""
+    return text if len(text) <= limit else text[:limit - 1] + '…'

@@ -26,6 +26,7 @@ from catenary_sim.assembly import Springs, assemble_wire, interpolation_matrix, 
 from catenary_sim.config import ConfigError, Scenario
 from catenary_sim.elements import ELEMENTS, WireElement
 from catenary_sim.formfinding import Form, find_form
+from catenary_sim.input_limits import cut
 from catenary_sim.mesh import CONTACT, MESSENGER, Array, DofNumbering, IntArray, Mesh, build_mesh
 from catenary_sim.units import STANDARD_GRAVITY
 
@@ -133,7 +134,7 @@ def build_model(scenario: Scenario, window_spans: int | None = None) -> Catenary
     end, less than an element."""
     line, disc, drop = scenario.line, scenario.discretisation, scenario.droppers
     if window_spans is None and line.endless:
-        raise ConfigError(scenario.name, ['line.spans: endless; an endless line is run with a moving window only '
+        raise ConfigError(cut(scenario.name), ['line.spans: endless; an endless line is run with a moving window only '
                                           '(statics and modal analysis need a line of so many spans)'])
     cut_ends = window_spans is not None
     mesh = build_mesh(line.span_length, window_spans or line.spans, drop.positions_in_span, disc.element_length,
