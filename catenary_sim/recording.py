@@ -7,6 +7,7 @@ metadata record), so a bag alone reproduces its run.
 """
 from __future__ import annotations
 
+import math
 import queue
 import re
 import threading
@@ -38,9 +39,18 @@ class RecordingError(RuntimeError):
 
 class SeriesCollector:
     """Collects, from exchanged messages, what the statistics and plots need: per pantograph and step the
-    position, wire height, contact force and head height, and the uplift at the supports."""
+    position, wire height, contact force and head height, and the uplift at the supports.
 
-    def __init__(self) -> None:
+    With ``keep`` (m, from ``statistics.kept_positions``) it keeps only the steps whose contact point lies
+    in that range, and counts the rest (how many answers, how many without contact, the positions passed),
+    so a run's memory stays bounded however long it runs (an endless line) and its statistics are those of
+    the whole series (``contact_statistics`` uses no more). That needs the messages in the order a run
+    makes them: a pantograph's uplift of a step before its answer and before the step's supports. Without
+    ``keep`` (a bag read back, in any order) it keeps everything.
+    """
+
+    def __init__(self, keep: tuple[float, float] | None = None) -> None:
+        self.keep = keep
         self.wire: dict[int, dict[int, tuple[float, float, float]]] = defaultdict(dict)
         """pantograph → step → (position, wire height, wire velocity)"""
         self.forces: dict[int, dict[int, tuple[float, float]]] = defaultdict(dict)
@@ -48,22 +58,45 @@ class SeriesCollector:
         self.supports: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         """step → (support positions, m; their uplift, m): a moving window's supports change as it moves"""
         self.last_step, self.last_stamp = 0, 0
+        self._latest: dict[int, tuple[int, float]] = {}
+        """with ``keep``: pantograph → (step, position in m) of its latest uplift"""
+        self._answered: dict[int, list[float]] = {}
+        """with ``keep``: pantograph → [answers, answers without contact, lowest, highest position (m)]"""
 
     def add(self, topic: str, message: Any) -> None:
         """Take one message (any topic; those not needed are ignored)."""
         match = _PANTOGRAPH_TOPIC.match(topic)
         if match and match.group(2) == 'uplift':
-            self.wire[int(match.group(1))][message.step] = (message.position, message.height, message.velocity)
+            index = int(match.group(1))
+            self._latest[index] = (message.step, message.position)
+            if self._kept(message.position):
+                self.wire[index][message.step] = (message.position, message.height, message.velocity)
             if message.step > self.last_step:
                 self.last_step, self.last_stamp = message.step, m.time_ns(message.header.stamp)
         elif match:
-            self.forces[int(match.group(1))][message.step] = (message.force, message.head_height)
-        elif topic == '/catenary/supports':
+            index = int(match.group(1))
+            if self.keep is None:
+                self.forces[index][message.step] = (message.force, message.head_height)
+                return
+            step, position = self._latest.get(index, (-1, math.nan))
+            if step != message.step:
+                return                      # no wire state for it: not part of the series
+            counts = self._answered.setdefault(index, [0, 0, position, position])
+            counts[0] += 1
+            counts[1] += message.force <= 0.0
+            counts[2], counts[3] = min(counts[2], position), max(counts[3], position)
+            if self._kept(position):
+                self.forces[index][message.step] = (message.force, message.head_height)
+        elif topic == '/catenary/supports' and (self.keep is None or any(
+                step == message.step and self._kept(position) for step, position in self._latest.values())):
             self.supports[message.step] = (np.asarray(message.position), np.asarray(message.uplift))
+
+    def _kept(self, position: float) -> bool:
+        return self.keep is None or self.keep[0] <= position <= self.keep[1]
 
     @property
     def pantographs(self) -> list[int]:
-        return sorted(self.forces)
+        return sorted(self.forces.keys() | self._answered.keys())
 
     @property
     def exchange_step(self) -> float | None:
@@ -73,16 +106,19 @@ class SeriesCollector:
     def series(self, index: int, exchange_step: float) -> ForceSeries:
         """Pantograph ``index``'s series over the steps it answered whose wire state is recorded too (time
         in s from the step index); a recorder that joined a live run late (``ros2 bag record``) may hold one
-        without the other at the start."""
+        without the other at the start. With ``keep``: only the steps kept, with the whole run's separation
+        ratio and positions."""
         forces = self.forces[index]
         steps = np.array(sorted(forces.keys() & self.wire[index].keys()), dtype=np.int64)
         wire = np.array([self.wire[index][k] for k in steps]).reshape(len(steps), 3)
         answers = np.array([forces[k] for k in steps]).reshape(len(steps), 2)
         positions, uplift = self.support_uplift(steps)
+        counts = self._answered.get(index)
         return ForceSeries(
             time=steps * exchange_step, position=wire[:, 0], force=answers[:, 0], wire_height=wire[:, 1],
             wire_velocity=wire[:, 2], head_height=answers[:, 1], support_positions=positions,
-            support_uplift=uplift)
+            support_uplift=uplift, separated_ratio=None if counts is None else counts[1] / counts[0],
+            covered=None if counts is None else (counts[2], counts[3]))
 
     def support_uplift(self, steps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Every support position seen (m, sorted) and the uplift there (m; steps × supports), NaN where a

@@ -29,7 +29,7 @@ from catenary_sim.recording import HIL_KEY, SCENARIO_KEY, SETTINGS_KEY, Recorder
 from catenary_sim.nodes.rig import attach_emulated_rig
 from catenary_sim.rig import RigSettings
 from catenary_sim.simulation import CatenarySide, RunError, RunSettings, make_pantographs
-from catenary_sim.statistics import contact_statistics
+from catenary_sim.statistics import contact_statistics, kept_positions
 from catenary_sim.steppers import ModalStepper
 from catenary_sim.transport import Transport
 from catenary_sim.transport.inprocess import InProcessTransport
@@ -82,7 +82,8 @@ def record_run(scenario: Scenario, settings: RunSettings, directory: Path, trans
                               'another)')
     started = time.perf_counter()
     side = CatenarySide(build_model(scenario, window_spans(scenario.line)), settings)
-    collector = SeriesCollector()
+    # only the steps about the analysis window are kept: bounded memory on endless lines, the same statistics
+    collector = SeriesCollector(kept_positions(scenario.line.analysis_window, settings.speed, settings.exchange_step))
     custom = {SCENARIO_KEY: scenario.source_text, SETTINGS_KEY: json.dumps(dataclasses.asdict(settings))}
     if hil is not None:
         custom[HIL_KEY] = json.dumps(hil)

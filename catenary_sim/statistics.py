@@ -7,6 +7,7 @@ largest uplift at the steady arms (supports) while the pantograph is in the wind
 """
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -18,6 +19,11 @@ LOW_PASS_HZ = 20.0
 """Cut-off of the contact-force low-pass filter (EN 50317/50318)."""
 FILTER_ORDER = 4
 """Butterworth order, applied forward and backward (zero phase)."""
+FILTER_MARGIN = 1.0
+"""s: the low-pass runs over the analysis window and this much of the series on either side of it (or what
+there is). Its edge transient decays at least as exp(−2π·20 Hz·sin(π/8)·t), by e⁻⁴⁸ over 1 s, so the series
+further out changes the filtered window by round-off only (1e-12 N, tested), and a run need keep no more of
+it (bounded memory on endless lines: ``kept_positions``)."""
 
 
 @dataclass(frozen=True)
@@ -41,6 +47,11 @@ class ForceSeries:
     support_uplift: Array
     """m, (samples × supports): contact-wire uplift at the supports (NaN where a moving window did not hold
     the support then)"""
+    separated_ratio: float | None = None
+    """The share of the whole run's samples with no contact force, for a series holding only the part of the
+    run about the analysis window (``kept_positions``); None: the series is the whole run."""
+    covered: tuple[float, float] | None = None
+    """m, the positions the whole run passed over, for such a series (None: those of ``position``)."""
 
 
 @dataclass(frozen=True)
@@ -61,6 +72,14 @@ class Statistics:
 
     def as_dict(self) -> dict[str, float]:
         return asdict(self)
+
+
+def kept_positions(window: tuple[float, float], speed: float, exchange_step: float) -> tuple[float, float]:
+    """The positions (m) whose samples the statistics over ``window`` (m) use, at ``speed`` (m/s) and one
+    sample per ``exchange_step`` (s): the window and FILTER_MARGIN s of travel on either side, and two
+    samples more for the rounding of positions."""
+    margin = speed * (FILTER_MARGIN + 2 * exchange_step)
+    return window[0] - margin, window[1] + margin
 
 
 def low_pass(force: Array, sample_rate: float, cutoff: float = LOW_PASS_HZ) -> Array:
@@ -85,20 +104,27 @@ def contact_statistics(series: ForceSeries, window: tuple[float, float], cutoff:
                        ) -> Statistics:
     """Statistics over the window (m) of positions; ``cutoff`` None gives the raw (unfiltered) ones.
 
-    The filter runs over the whole series before the window is cut out, so the window's ends see no
-    filter transient. The separation ratio is over the whole run (the paper: time separated / running time).
+    The filter runs over the window and FILTER_MARGIN s of the series on either side before the window is
+    cut out, so the window's ends see no filter transient. The separation ratio is over the whole run (the
+    paper: time separated / running time).
     """
     start, end = window
     inside = (series.position >= start) & (series.position <= end)
     if inside.sum() < 2:
+        low, high = series.covered or ((series.position.min(), series.position.max()) if series.position.size
+                                       else (math.nan, math.nan))
         raise ValueError(f'window: {start:g}-{end:g} m holds {int(inside.sum())} samples of this run '
-                         f'(positions {series.position.min():g}-{series.position.max():g} m)')
-    force = series.force
+                         f'(positions {low:g}-{high:g} m)')
+    force = series.force[inside]
     if cutoff is not None:
-        rate = 1.0 / float(np.median(np.diff(series.time)))
-        force = low_pass(force, rate, cutoff)
+        # the rate from the filtered samples alone, so that it is the same whatever else the series holds
+        margin = round(FILTER_MARGIN / float(np.median(np.diff(series.time))))
+        first, last = np.flatnonzero(inside)[[0, -1]]
+        around = slice(max(0, first - margin), last + margin + 1)
+        rate = 1.0 / float(np.median(np.diff(series.time[around])))
+        force = low_pass(series.force[around], rate, cutoff)[inside[around]]
     supports = (series.support_positions >= start) & (series.support_positions <= end)
     seen = series.support_uplift[np.ix_(inside, supports)]
     uplift = float(np.nanmax(seen)) if supports.any() and not np.isnan(seen).all() else None
-    separated = float(np.mean(series.force <= 0.0))
-    return _summarise(force[inside], series.force[inside], separated, uplift)
+    separated = float(np.mean(series.force <= 0.0)) if series.separated_ratio is None else series.separated_ratio
+    return _summarise(force, series.force[inside], separated, uplift)

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from catenary_sim import messages as m
+from catenary_sim.histogram import DurationHistogram
 from catenary_sim.simulation import CatenarySide
 from catenary_sim.transport import Transport
 
@@ -51,8 +52,9 @@ class LoopTiming:
         self.period = period
         self.pace = pace
         self.max_misses = max_misses
-        self.latencies: list[float] = []
-        self.compute: list[float] = []
+        self.latencies = DurationHistogram()
+        """s per step: uplift published → every answer in (bounded memory, catenary_sim.histogram)."""
+        self.compute = DurationHistogram()
         """s per step: the catenary's own work (the wire state under the contact points, the advance)."""
         self.misses = 0
         self._saved: tuple[bool, float] | None = None
@@ -91,12 +93,12 @@ class LoopTiming:
 
     def answered(self, step: int) -> None:
         if step > 0:
-            self.latencies.append(time.perf_counter() - self._published)
+            self.latencies.add(time.perf_counter() - self._published)
 
     def computed(self, step: int, duration: float) -> None:
         """The catenary's own work on step ``step`` took ``duration`` s (the warm-up step not counted)."""
         if step > 0:
-            self.compute.append(duration)
+            self.compute.add(duration)
 
     def finished(self, step: int) -> str | None:
         """Step ``step`` is done; returns the reason for a safe hold if the misses pass ``max_misses``."""
@@ -111,9 +113,11 @@ class LoopTiming:
         return None
 
     def summary(self) -> dict[str, float | int | bool | None]:
-        return {'paced': self.pace, 'steps': len(self.latencies),
+        """The loop's timing for summary.json: steps, misses, and latency and compute percentiles in ms (to
+        0.5 %: catenary_sim.histogram; the maxima exact)."""
+        return {'paced': self.pace, 'steps': self.latencies.count,
                 'deadline_misses': self.misses if self.pace else None, 'max_misses': self.max_misses,
-                **percentiles_ms(self.latencies, 'latency'), **percentiles_ms(self.compute, 'compute')}
+                **self.latencies.percentiles_ms('latency'), **self.compute.percentiles_ms('compute')}
 
 
 def percentiles_ms(durations: list[float], name: str) -> dict[str, float]:
