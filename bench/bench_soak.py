@@ -1,0 +1,107 @@
+"""Soak: an endless run's memory over time, and its slope (issue 14 §5: endless runs in bounded memory).
+
+The catenary and the pantograph model in one process (``run_in_process``: the catenary node, the in-process
+transport, the bag writer and the run's statistics, as ``catenary-sim run`` has them) on an endless line
+with a moving window, as fast as possible or paced (``--real-time``), recording on (to a temporary folder,
+removed after), for ``--minutes`` of wall-clock time. The resident set size (RSS) is sampled every
+``--every`` s; after the warm-up (the first quarter of the run, at least 10 s: the first compilations, the
+allocator's pools; and until the train has passed the analysis window and a second of travel beyond it,
+whose steps the statistics keep) a least-squares line
+through the samples gives the slope, in KB per minute and per 1000 exchange steps, and its projection to
+one hour at 1 kHz (3.6 million steps).
+
+    python bench/bench_soak.py [--scenario seed_tgv] [--minutes 10] [--every 1] [--real-time] [--json]
+
+``--json`` prints one JSON object (the samples and the slopes) instead of the table: the soak test
+(test/test_bounded_memory.py) runs this script for 40 s that way.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import resource
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from catenary_sim.cli.run import scenario_from_args
+from catenary_sim.runner import run_in_process
+from catenary_sim.simulation import RunSettings, run_span
+
+PAGE_KB = resource.getpagesize() / 1024
+WARM_UP = 0.25
+"""The share of the run (at least MIN_WARM_UP s) left out of the slope."""
+MIN_WARM_UP = 10.0
+"""s"""
+
+
+def rss_kb() -> float:
+    """This process's resident set size, KB (/proc/self/statm)."""
+    with open('/proc/self/statm', encoding='ascii') as statm:
+        return int(statm.read().split()[1]) * PAGE_KB
+
+
+def soak(scenario_name: str, minutes: float, every: float, real_time: bool) -> dict:
+    """Run for ``minutes`` of wall-clock time, sampling (wall s, step, RSS KB) every ``every`` s; the run is
+    then stopped as by Ctrl-C (its bag closed, its summary written) and the slopes fitted."""
+    scenario = scenario_from_args(scenario_name, argparse.Namespace(spans='endless', window_spans=None))
+    settings = RunSettings.from_scenario(scenario)
+    settings = dataclasses.replace(settings, end=1e9)     # m: endless, stopped by the clock
+    samples: list[tuple[float, int, float]] = []
+    began = time.monotonic()
+    due = began
+
+    def progress(step: int, steps: int) -> None:
+        nonlocal due
+        now = time.monotonic()
+        if now >= due:
+            samples.append((now - began, step, rss_kb()))
+            due = now + every
+        if now - began > minutes * 60:
+            raise KeyboardInterrupt             # the end of the soak: the run closes as on Ctrl-C
+
+    with tempfile.TemporaryDirectory() as folder:
+        result = run_in_process(scenario, settings, Path(folder) / 'bag', progress, real_time=real_time)
+    wall = np.array([s[0] for s in samples])
+    steps = np.array([s[1] for s in samples], dtype=float)
+    rss = np.array([s[2] for s in samples])
+    # past the analysis window and a second of travel beyond it, the statistics keep nothing more
+    window_end = scenario.line.analysis_window[1] + settings.speed * 1.0
+    passed = (window_end - run_span(scenario, settings)[0]) / settings.speed / settings.exchange_step
+    settled = (wall >= max(MIN_WARM_UP, WARM_UP * wall[-1])) & (steps > passed)
+    per_second = float(np.polyfit(wall[settled], rss[settled], 1)[0])
+    per_step = float(np.polyfit(steps[settled], rss[settled], 1)[0])
+    rate = (steps[settled][-1] - steps[settled][0]) / (wall[settled][-1] - wall[settled][0])
+    return {'scenario': scenario.name, 'real_time': real_time, 'minutes': minutes, 'steps': int(steps[-1]),
+            'steps_per_s': rate, 'rss_start_kb': float(rss[settled][0]), 'rss_end_kb': float(rss[-1]),
+            'slope_kb_per_min': per_second * 60, 'slope_kb_per_1000_steps': per_step * 1000,
+            'projected_mb_per_hour_at_1khz': per_step * 3.6e6 / 1024,
+            'loop_timing': result.summary['loop_timing'], 'samples': samples, 'pid': os.getpid()}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--scenario', default='seed_tgv')
+    parser.add_argument('--minutes', type=float, default=10.0, help='wall-clock minutes (default 10)')
+    parser.add_argument('--every', type=float, default=1.0, help='s between RSS samples (default 1)')
+    parser.add_argument('--real-time', action='store_true', help='pace the steps to the wall clock (1 kHz)')
+    parser.add_argument('--json', action='store_true', help='print the result as one JSON object')
+    args = parser.parse_args()
+    result = soak(args.scenario, args.minutes, args.every, args.real_time)
+    if args.json:
+        print(json.dumps(result))
+        return
+    print(f"{result['scenario']} endless, {'real time' if result['real_time'] else 'as fast as possible'}, "
+          f"{result['minutes']:g} min: {result['steps']} steps ({result['steps_per_s']:.0f}/s after the warm-up)")
+    print(f"RSS {result['rss_start_kb'] / 1024:.1f} MB after the warm-up, {result['rss_end_kb'] / 1024:.1f} MB "
+          f"at the end; slope {result['slope_kb_per_min']:+.1f} KB/min, "
+          f"{result['slope_kb_per_1000_steps']:+.2f} KB per 1000 steps, "
+          f"{result['projected_mb_per_hour_at_1khz']:+.1f} MB per hour at 1 kHz")
+
+
+if __name__ == '__main__':
+    main()
