@@ -20,6 +20,7 @@ from catenary_sim.config import Scenario, parse_scenario
 from catenary_sim.nodes.pantograph import Pantograph
 from catenary_sim.recording import (
     HIL_KEY,
+    REPAIRED_KEY,
     SCENARIO_KEY,
     SETTINGS_KEY,
     SeriesCollector,
@@ -83,7 +84,7 @@ def load_recording(path: Path) -> Recording:
         collector.exchange_step or 1e-3
     settings = RunSettings(**json.loads(custom[SETTINGS_KEY])) if SETTINGS_KEY in custom else None
     hil = json.loads(custom[HIL_KEY]) if HIL_KEY in custom else None
-    return Recording(path, collector, scenario, exchange_step, settings=settings, hil=hil)
+    return Recording(path, collector, scenario, exchange_step, custom.get(REPAIRED_KEY), settings, hil)
 
 
 def describe_hil(hil: dict[str, Any]) -> str:
@@ -112,7 +113,8 @@ def _load_truncated(path: Path) -> Recording:
     steps = collector.last_step + 1
     note = (f'not closed (no metadata.yaml, no MCAP summary): {steps} steps readable up to '
             f't = {collector.last_stamp * 1e-9:.3f} s; {problem or "the file ends there"}; the scenario and '
-            'settings (kept in the summary section) are missing')
+            f'settings (kept in the summary section) are missing; catenary-sim repair {path} closes it for '
+            'every tool')
     return Recording(path, collector, None, collector.exchange_step, note)
 
 

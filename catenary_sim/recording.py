@@ -7,6 +7,7 @@ metadata record), so a bag alone reproduces its run.
 """
 from __future__ import annotations
 
+import contextlib
 import math
 import queue
 import re
@@ -34,7 +35,15 @@ _PANTOGRAPH_TOPIC = re.compile(r'^/pantograph_(\d+)/(uplift|contact_force)$')
 
 
 class RecordingError(RuntimeError):
-    """The bag could not be written completely."""
+    """The bag could not be written completely (the machine's fault: a full disk, an I/O error)."""
+
+
+class RepairError(ValueError):
+    """A bag that ``repair`` cannot or need not repair."""
+
+
+REPAIRED_KEY = 'catenary_sim.repaired'
+"""Custom data of a repaired bag: what its writer left and what was lost, in a line."""
 
 
 class SeriesCollector:
@@ -139,11 +148,14 @@ class BagRecorder:
     """Writes messages to a rosbag2 MCAP directory from a background thread, so the loop never waits on I/O.
 
     ``close`` (also on error or interrupt, via the context manager) drains the queue and finalises the
-    bag: it is always left closed and readable.
+    bag: it is always left closed and readable. If writing fails (a full disk), the writer stops there, the
+    loop hears of it once (a RecordingError at its next ``write``; what it writes after that is dropped) and
+    ``close`` makes the part written readable (``repair``) and raises a RecordingError saying what it holds.
     """
 
     def __init__(self, directory: Path, custom_data: dict[str, str]):
         self.directory = Path(directory)
+        self._custom_data = dict(custom_data)
         self._writer = Writer(self.directory, version=9, storage_plugin=StoragePlugin.MCAP)
         for key, value in custom_data.items():
             self._writer.set_custom_data(key, value)
@@ -152,6 +164,7 @@ class BagRecorder:
         self._batch: list[tuple[str, str, Any, int]] = []
         self._queue: queue.Queue[list[tuple[str, str, Any, int]] | None] = queue.Queue()
         self._error: BaseException | None = None
+        self._reported = False
         self._closed = False
         self.count = 0
         self._thread = threading.Thread(target=self._drain, name='bag-writer', daemon=True)
@@ -159,18 +172,28 @@ class BagRecorder:
 
     def write(self, topic: str, msgtype: str, message: Any, stamp_ns: int) -> None:
         """Queue one message for writing (returns at once; handed to the writer thread in batches, since
-        waking it per message costs the loop more than the writing itself)."""
+        waking it per message costs the loop more than the writing itself). RecordingError, once, after
+        writing failed; then the messages are dropped (the run is being stopped)."""
         if self._error is not None:
-            raise RecordingError(f'writing {self.directory} failed: {self._error}') from self._error
+            if not self._reported:
+                self._reported = True
+                raise RecordingError(f'{self._file}: {describe_error(self._error)}') from None
+            return
         self._batch.append((topic, msgtype, message, stamp_ns))
         self.count += 1
         if len(self._batch) >= BATCH:
             self._queue.put(self._batch)
             self._batch = []
 
+    @property
+    def _file(self) -> Path:
+        return self.directory / f'{self.directory.name}.mcap'
+
     def _drain(self) -> None:
         store = m.typestore()
         while (batch := self._queue.get()) is not None:
+            if self._error is not None:
+                continue            # the storage failed part-way through a record: nothing more goes in
             for topic, msgtype, message, stamp in batch:
                 try:
                     connection = self._connections.get(topic)
@@ -178,11 +201,14 @@ class BagRecorder:
                         connection = self._writer.add_connection(topic, msgtype, typestore=store)
                         self._connections[topic] = connection
                     self._writer.write(connection, stamp, store.serialize_cdr(message, msgtype))
-                except BaseException as error:  # keep draining; the loop hears of it at its next write
+                except BaseException as error:  # the loop hears of it at its next write
                     self._error = error
+                    break
 
     def close(self) -> None:
-        """Write everything queued and finalise the bag (metadata.yaml, MCAP summary and footer); once."""
+        """Write everything queued and finalise the bag (metadata.yaml, MCAP summary and footer); once.
+        After a failure: the part written made readable (``repair``), and a RecordingError in a line naming
+        the file, the cause and what the bag holds."""
         if self._closed:
             return
         self._closed = True
@@ -191,16 +217,34 @@ class BagRecorder:
             self._batch = []
             self._queue.put(None)
             self._thread.join()
-        self._writer.close()
-        if self._error is not None:
-            raise RecordingError(f'writing {self.directory} failed, the bag is incomplete: {self._error}') \
-                from self._error
+        if self._error is None:
+            try:
+                self._writer.close()
+                return
+            except OSError as error:              # the disk filled up while finalising
+                self._error = error
+        with contextlib.suppress(OSError):        # its buffer cannot be flushed either
+            self._writer.abort()
+        cause = f'{self._file}: {describe_error(self._error)}'
+        try:
+            held = repair(self.directory, self._custom_data)
+        except (OSError, RepairError) as problem:
+            raise RecordingError(f'{cause}; the bag could not be closed ({describe_error(problem)}): '
+                                 f'catenary-sim repair {self.directory} once there is room') from None
+        raise RecordingError(f'{cause}; the bag is closed with what was written: {held}') from None
 
     def __enter__(self) -> BagRecorder:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def describe_error(error: BaseException) -> str:
+    """An error in a few words: an OSError's strerror (``No space left on device``), else its message."""
+    if isinstance(error, OSError) and error.strerror:
+        return error.strerror
+    return str(error) or type(error).__name__
 
 
 class MessageCounter:
@@ -300,3 +344,91 @@ def scan_mcap(path: Path) -> tuple[SeriesCollector, str | None]:
     if problem is None and not collector.forces:
         problem = f'{path.name}: no contact-force messages'
     return collector, problem
+
+
+def repair(directory: Path, custom_data: dict[str, str] | None = None) -> str:
+    """Close a bag whose writer stopped part-way (killed, or its disk full), so that every tool reads it:
+    its .mcap is cut after the last complete record (``mcap``'s stream reader finds it; the writer flushes
+    about 1 MiB at a time), ended with a DataEnd and a Footer without a summary section (readers then scan
+    it, rosbags' AnyReader included), and metadata.yaml is written for that part as rosbags' writer writes
+    it: the topics with their message counts, types, QoS and type hashes, start and duration, the
+    ``custom_data`` (the scenario and settings, where the caller has them; a killed writer's are lost) and
+    REPAIRED_KEY. Returns what the bag now holds, in a line. RepairError for a bag with a metadata.yaml
+    (nothing to repair) or without a readable .mcap. Only for a bag whose writer is gone: cutting a file
+    that is still being written would break it."""
+    from mcap.data_stream import RecordBuilder
+    from mcap.exceptions import EndOfFile
+    from mcap.records import Channel, DataEnd, Footer, Message, Schema
+    from mcap.stream_reader import StreamReader
+    from mcap.writer import MCAP0_MAGIC
+
+    directory = Path(directory)
+    if (directory / 'metadata.yaml').is_file():
+        raise RepairError(f'{directory}: has its metadata.yaml (closed); nothing to repair')
+    files = sorted(directory.glob('*.mcap'))
+    if len(files) != 1:
+        raise RepairError(f'{directory}: expected one .mcap file, found {len(files) or "none"}')
+    path = files[0]
+    schemas: dict[int, str] = {}
+    channels: dict[int, Channel] = {}
+    counts: dict[int, int] = defaultdict(int)
+    first, last, end = None, None, 0
+    problem = 'the file ends there'
+    with open(path, 'rb') as stream:
+        try:
+            for record in StreamReader(stream, validate_crcs=True).records:
+                if isinstance(record, Schema):
+                    schemas[record.id] = record.name
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                elif isinstance(record, Message):
+                    counts[record.channel_id] += 1
+                    first = record.log_time if first is None else min(first, record.log_time)
+                    last = record.log_time if last is None else max(last, record.log_time)
+                end = stream.tell()              # after the record (a chunk's: after the whole chunk)
+        except EndOfFile:                        # a record cut short ends the readable part
+            problem = f'the rest, from byte {end}, was cut short'
+        except Exception as error:               # as does a broken one
+            problem = f'the rest, from byte {end}, is broken ({type(error).__name__}: {error})'
+    if not channels:
+        raise RepairError(f'{path}: no complete record ({problem}); nothing readable to repair')
+    builder = RecordBuilder()
+    DataEnd(data_section_crc=0).write(builder)
+    Footer(summary_start=0, summary_offset_start=0, summary_crc=0).write(builder)
+    with open(path, 'r+b') as stream:
+        stream.truncate(end)
+        stream.seek(end)
+        stream.write(builder.end() + MCAP0_MAGIC)
+    steps = sum(n for i, n in counts.items() if channels[i].topic == '/clock')
+    held = f'{steps} steps up to t = {(last or 0) * 1e-9:.3f} s ({sum(counts.values())} messages); {problem}'
+    store = m.typestore()
+    start = first or 0
+    duration = (last or 0) - start
+
+    def topic(channel: Channel) -> dict[str, Any]:
+        msgtype = schemas.get(channel.schema_id, '')
+        try:
+            digest = store.hash_rihs01(msgtype)
+        except Exception:                       # a type this package does not know
+            digest = ''
+        return {'topic_metadata': {
+            'name': channel.topic, 'type': msgtype, 'serialization_format': channel.message_encoding,
+            'offered_qos_profiles': yaml.safe_load(channel.metadata.get('offered_qos_profiles', '')) or [],
+            'type_description_hash': digest}, 'message_count': counts[channel.id]}
+
+    information = {
+        'version': 9, 'storage_identifier': 'mcap', 'relative_file_paths': [path.name],
+        'duration': {'nanoseconds': duration}, 'starting_time': {'nanoseconds_since_epoch': start},
+        'message_count': sum(counts.values()),
+        'topics_with_message_count': [topic(c) for _, c in sorted(channels.items())],
+        'compression_format': '', 'compression_mode': '',
+        'files': [{'path': path.name, 'starting_time': {'nanoseconds_since_epoch': start},
+                   'duration': {'nanoseconds': duration}, 'message_count': sum(counts.values())}],
+        'custom_data': {**(custom_data or {}), REPAIRED_KEY: f'repaired: {held}'},
+        'ros_distro': 'rosbags'}
+    metadata = directory / 'metadata.yaml'
+    partial = metadata.with_suffix('.yaml.tmp')
+    partial.write_text(yaml.safe_dump({'rosbag2_bagfile_information': information}, sort_keys=False),
+                       encoding='utf-8')
+    partial.replace(metadata)
+    return held

@@ -25,7 +25,8 @@ from catenary_sim.model import build_model
 from catenary_sim.nodes.catenary import CatenaryNode, SafeHoldError
 from catenary_sim.nodes.pantograph import PantographNode
 from catenary_sim.nodes.relay import SERVICE_WAIT, RelayNode, RelaySettings, make_relay
-from catenary_sim.recording import HIL_KEY, SCENARIO_KEY, SETTINGS_KEY, Recorder, SeriesCollector, open_recorder
+from catenary_sim.recording import (HIL_KEY, SCENARIO_KEY, SETTINGS_KEY, Recorder, RecordingError, SeriesCollector,
+                                    describe_error, open_recorder)
 from catenary_sim.nodes.rig import attach_emulated_rig
 from catenary_sim.rig import RigSettings
 from catenary_sim.simulation import CatenarySide, RunError, RunSettings, make_pantographs
@@ -119,16 +120,36 @@ def record_run(scenario: Scenario, settings: RunSettings, directory: Path, trans
         finally:
             node.timing.stop()
             held = _hold_signals()   # a second Ctrl-C or SIGTERM must not cut the closing short
+        try:
+            recorder.close()         # before the summary: a bag that cannot be closed leaves the run incomplete
+        except RecordingError as error:
+            stopped, failure = f'recording failed: {error}', error
         wall = time.perf_counter() - started
         summary = run_summary(scenario, settings, side, node, collector, wall, setup, recorder.count, stopped)
         summary.update(extra or {})
         if hil is not None:
             summary['hil'] = hil
-    (directory / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
-    _release_signals(held)
+    try:
+        write_summary(directory, summary)
+    except OSError as error:         # a full disk: the bag's failure (if it failed) and this one, in a line
+        problem = f'{directory / "summary.json"}: {describe_error(error)}; summary.json not written'
+        if failure is None or isinstance(failure, RecordingError):
+            failure = RecordingError(problem if failure is None else f'{failure}; {problem}')
+    finally:
+        _release_signals(held)
     if failure is not None:
         raise failure
     return RunResult(directory, summary)
+
+
+def write_summary(directory: Path, summary: dict[str, Any]) -> None:
+    """summary.json in ``directory``, whole or not at all (written beside it, then renamed)."""
+    partial = directory / 'summary.json.tmp'
+    try:
+        partial.write_text(json.dumps(summary, indent=2) + '\n')
+        partial.replace(directory / 'summary.json')
+    finally:
+        partial.unlink(missing_ok=True)
 
 
 INTERRUPTED = 'interrupted (Ctrl-C or SIGTERM)'

@@ -6,13 +6,13 @@ import sys
 from collections.abc import Sequence
 
 from catenary_sim import __version__
-from catenary_sim.cli import (analytic, analyze, assess, figures, hil, modal, nodes, play, run, statics, sweep,
-                              validate)
-from catenary_sim.cli.errors import USER_ERRORS
+from catenary_sim.cli import (analytic, analyze, assess, figures, hil, modal, nodes, play, repair, run, statics,
+                              sweep, validate)
+from catenary_sim.cli.errors import MACHINE_ERRORS, MACHINE_EXIT, USER_ERRORS
 from catenary_sim.cli.nodes import SAFE_HOLD_EXIT
 from catenary_sim.nodes.catenary import SafeHoldError
 
-SUBCOMMANDS = (run, nodes, hil, analyze, play, validate, figures, statics, modal, analytic, sweep, assess)
+SUBCOMMANDS = (run, nodes, hil, analyze, play, repair, validate, figures, statics, modal, analytic, sweep, assess)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -43,6 +43,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except USER_ERRORS as error:
         print(f'catenary-sim: {error}', file=sys.stderr)
         return 2
+    except MACHINE_ERRORS as error:
+        print(f'catenary-sim: {error}', file=sys.stderr)
+        return MACHINE_EXIT
     except KeyboardInterrupt:
         print('catenary-sim: interrupted', file=sys.stderr)
         return 130

@@ -18,7 +18,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from catenary_sim.cli.errors import USER_ERRORS
+from catenary_sim.cli.errors import MACHINE_ERRORS, MACHINE_EXIT, USER_ERRORS
 from catenary_sim.cli.run import (SCENARIO_HELP, add_run_options, add_scenario_option, add_train_options,
                                   default_directory, format_summary, interrupt_once, run_progress,
                                   scenario_from_args, scenario_of, settings_from_args, warn_validity)
@@ -223,8 +223,8 @@ def _apply_parameters(args: argparse.Namespace, parameters: dict[str, Any], argv
 
 
 def guarded(run: Callable[[], int], name: str) -> int:
-    """Run a node's body: bad input and faults in one line (exit 2), a safe hold exit 3, interruption
-    exit 130."""
+    """Run a node's body: bad input and faults in one line (exit 2), the machine's (a full disk) exit 1, a
+    safe hold exit 3, interruption exit 130."""
     try:
         with interrupt_once():
             return run()
@@ -234,6 +234,9 @@ def guarded(run: Callable[[], int], name: str) -> int:
     except (*USER_ERRORS, TimeoutError, ValueError, OSError) as error:
         print(f'{name}: {error}', file=sys.stderr)
         return 2
+    except MACHINE_ERRORS as error:
+        print(f'{name}: {error}', file=sys.stderr)
+        return MACHINE_EXIT
     except KeyboardInterrupt:
         print(f'{name}: interrupted', file=sys.stderr)
         return 130
