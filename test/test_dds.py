@@ -6,6 +6,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -107,10 +108,36 @@ def test_processes_over_dds_equal_the_in_process_run_bit_for_bit(scenarios, tmp_
     assert summary['pantographs'] == reference.summary['pantographs']
 
 
+def timed_lines(stream) -> list[tuple[float, str]]:
+    """The lines of a process's output as they come, each with the time.monotonic() it was read (s), from a
+    reading thread; the list fills until the stream ends."""
+    lines: list[tuple[float, str]] = []
+
+    def read() -> None:
+        for line in stream:
+            lines.append((time.monotonic(), line.rstrip('\n')))
+
+    threading.Thread(target=read, daemon=True).start()
+    return lines
+
+
+DETECTION_SLACK = 1.5
+"""s a silent peer's detection may come after the timeout: the watchdog looks after each spin (at most 50 ms)
+and the process may wait for a core. Measured 2.02-2.05 s after the kill with a 2 s timeout, idle and with
+the other worker busy, over DDS and rclpy."""
+TEARDOWN = {'dds': 8.0, 'ros': 20.0}
+"""s from the detection to the catenary process's exit: closing the bag, the summary, the transport and the
+interpreter (numba loaded). Over DDS 2.6-3.1 s; over rclpy 2.1 s idle, with 0.7.0's figures of 9.1 and 14.5 s
+from kill to exit in CI runs with the other worker busy (7-12.5 s of teardown)."""
+
+
 @pytest.mark.parametrize('transport', TRANSPORTS)
 def test_a_killed_pantograph_stops_the_catenary_with_a_named_fault(tmp_path, transport):
-    # PantoCat: a run of several seconds, so the kill (1 s after the bag opens) lands in the middle of it
+    # PantoCat: a run of several seconds, so the kill (1 s after the bag opens) lands in the middle of it.
+    # The detection is timed by the node's line when it publishes the hold, the teardown after it apart:
+    # until 0.7.0 only the process's exit was timed, against 2 + 5 s (DDS) and 2 + 20 s (rclpy)
     catenary, peers = _launch(tmp_path, BASE + 6, ['--timeout', '2'], 'killed', transport, 'pantocat')
+    lines = timed_lines(catenary.stderr)
     deadline = time.monotonic() + 60
     while not (tmp_path / 'killed').exists() and time.monotonic() < deadline:
         time.sleep(0.05)
@@ -118,19 +145,24 @@ def test_a_killed_pantograph_stops_the_catenary_with_a_named_fault(tmp_path, tra
     assert catenary.poll() is None and peers[0].poll() is None  # still running: the kill is mid-run
     peers[0].send_signal(signal.SIGKILL)
     killed_at = time.monotonic()
-    _, error = catenary.communicate(timeout=60)
-    # within its 2 s timeout, plus the 1 s flush, closing the bag, the summary and the process's exit (DDS
-    # teardown and the interpreter with numba loaded): over DDS 4.85 s in all with 0.2.0 and 5.1-5.3 s with
-    # 0.3.0 on an idle 2-core machine, so 2 + 5 s; over rclpy 4.1 s idle but 9.1 s and 14.5 s in CI runs with
-    # the other worker busy (the rclpy node's teardown), so 2 + 20 s there (what bounds it under load, and a
-    # test of the detection apart from the teardown, are issue 14's)
-    assert time.monotonic() - killed_at < 2 + (5 if transport == 'dds' else 20)
+    catenary.wait(timeout=60)
+    exited = time.monotonic()
+    time.sleep(0.1)                                             # the reader takes the last lines
+    error = '\n'.join(line for _, line in lines)
+    detected = [at for at, line in lines if line.startswith('catenary_node: fault: pantograph_0 silent for 2 s')]
+    assert detected and 'safe hold published' in error, error
+    assert detected[0] - killed_at < 2 + DETECTION_SLACK, (detected[0] - killed_at, exited - detected[0])
+    assert exited - detected[0] < TEARDOWN[transport], (detected[0] - killed_at, exited - detected[0])
     assert catenary.returncode == 3 and 'safe hold: pantograph_0 silent for 2 s at step' in error
     summary = json.loads((tmp_path / 'killed' / 'summary.json').read_text())
     assert summary['complete'] is False
     assert 'pantograph_0 silent for 2 s at step' in summary['reason']
     collector, _ = read_bag(tmp_path / 'killed')  # readable, and complete up to the step it stopped at
     assert len(collector.series(0, 1e-3).force) == summary['stopped_at_step']
+    final = [at for at, line in lines if line.startswith('catenary_node: safe hold:')]
+    print(f'{transport}: final line {final[0] - detected[0]:.2f} s after detection')
+    print(f'{transport}: detected {detected[0] - killed_at:.2f} s after the kill, exited '
+          f'{exited - detected[0]:.2f} s after that')
 
 
 def test_nodes_announce_themselves_for_ros_tools():

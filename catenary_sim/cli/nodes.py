@@ -242,6 +242,13 @@ def guarded(run: Callable[[], int], name: str) -> int:
         return 130
 
 
+def report_fault(reason: str) -> None:
+    """The catenary node's line when it detects a fault, at once (its safe hold is out; closing may take
+    seconds more)."""
+    print(f'catenary_node: fault: {reason}; safe hold published, closing the recording', file=sys.stderr,
+          flush=True)
+
+
 def catenary_node_main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``catenary_node``."""
     parser = _catenary_parser()
@@ -256,7 +263,7 @@ def catenary_node_main(argv: Sequence[str] | None = None) -> int:
         progress = run_progress(f'catenary_node {scenario.name}', settings)
         try:
             result = serve_catenary(scenario, settings, directory, transport, args.timeout, args.startup_timeout,
-                                    progress, args.real_time, args.hil)
+                                    progress, args.real_time, args.hil, on_fault=report_fault)
         finally:
             progress.done()
             transport.flush()            # a safe hold must reach the pantographs

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -32,9 +33,16 @@ class PeerSilent(SafeHoldError):
 
 def serve_catenary(scenario: Scenario, settings: RunSettings, directory: Path, transport: NetworkTransport,
                    timeout: float, startup_timeout: float, progress: Progress | None = None,
-                   real_time: bool = False, hil: dict[str, Any] | None = None) -> RunResult:
+                   real_time: bool = False, hil: dict[str, Any] | None = None,
+                   on_fault: Callable[[str], None] | None = None) -> RunResult:
     """The catenary node of a run whose pantographs run in other processes; ``hil``: their relay and rig
-    settings if they relay to controllers (``runner.hil_settings``), for the bag and the summary."""
+    settings if they relay to controllers (``runner.hil_settings``), for the bag and the summary;
+    ``on_fault(reason)``: called once a silent peer is detected and the safe hold published, before the
+    recording is closed and the transport torn down (which may take seconds more on a loaded machine).
+
+    A silent peer is detected ``timeout`` s after the last message heard, plus at most one ``spin_once``
+    wait (50 ms) and what the process waits for a core: that is what bounds the detection; the teardown
+    after it is bounded apart (test_dds)."""
     count = settings.pantographs
 
     def drive(node: CatenaryNode, _: object, progress: Progress | None) -> None:
@@ -62,6 +70,8 @@ def serve_catenary(scenario: Scenario, settings: RunSettings, directory: Path, t
                 silent = ', '.join(f'pantograph_{i}' for i in node.missing())
                 reason = f'{silent} silent for {allowed:g} s at step {node.step} (t = {node.time_ns * 1e-9:.3f} s)'
                 node.hold('peer silent', reason)
+                if on_fault is not None:
+                    on_fault(reason)
                 raise PeerSilent(reason)
 
     return record_run(scenario, settings, directory, transport, drive, progress, real_time, hil=hil)
