@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -122,26 +123,29 @@ def timed_lines(stream) -> list[tuple[float, str]]:
 
 
 DETECTION_SLACK = 1.5
-"""s a silent peer's detection may come after the timeout: the watchdog looks after each spin (at most 50 ms)
-and the process may wait for a core. Measured 2.02-2.05 s after the kill with a 2 s timeout, idle and with
-the other worker busy, over DDS and rclpy."""
+"""s a silent peer's detection may come after its timeout: the watchdog looks after each spin (at most 50 ms)
+and the process may wait for a core. Measured with a 2 s timeout and a load average of 8-10 on the 2-core
+machine (other checkouts' tests): 2.03-2.06 s after the kill over DDS, 2.07 s over rclpy."""
 TEARDOWN = {'dds': 8.0, 'ros': 20.0}
-"""s from the detection to the catenary process's exit: closing the bag, the summary, the transport and the
-interpreter (numba loaded). Over DDS 2.6-3.1 s; over rclpy 2.1 s idle, with 0.7.0's figures of 9.1 and 14.5 s
-from kill to exit in CI runs with the other worker busy (7-12.5 s of teardown)."""
+"""s from the detection to the catenary process's exit: closing the bag (1.2-1.5 s with the 1 s flush of the
+hold), the summary, the transport, then the interpreter's exit (numba and the DDS library loaded; 1.5-2.7 s
+of it). Measured at that load: 2.7-3.0 s over DDS (3.2-4.8 s when the kill came at step 1), 2.8-3.1 s over
+rclpy; 0.7.0's CI had rclpy runs end 9.1 and 14.5 s after the kill with the other worker busy (7-12.5 s
+of teardown), hence the 20 s there."""
 
 
 @pytest.mark.parametrize('transport', TRANSPORTS)
 def test_a_killed_pantograph_stops_the_catenary_with_a_named_fault(tmp_path, transport):
-    # PantoCat: a run of several seconds, so the kill (1 s after the bag opens) lands in the middle of it.
+    # PantoCat: a run of several seconds, killed once the catenary reports 10 % of it (until 0.7.0, 1 s after
+    # the bag opened: on a loaded machine that was step 1, the pantograph still compiling its first step).
     # The detection is timed by the node's line when it publishes the hold, the teardown after it apart:
     # until 0.7.0 only the process's exit was timed, against 2 + 5 s (DDS) and 2 + 20 s (rclpy)
     catenary, peers = _launch(tmp_path, BASE + 6, ['--timeout', '2'], 'killed', transport, 'pantocat')
     lines = timed_lines(catenary.stderr)
-    deadline = time.monotonic() + 60
-    while not (tmp_path / 'killed').exists() and time.monotonic() < deadline:
-        time.sleep(0.05)
-    time.sleep(1.0)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not any(
+            (done := re.search(r' step (\d+)/(\d+) ', line)) and 10 * int(done[1]) >= int(done[2]) for _, line in lines):
+        time.sleep(0.02)
     assert catenary.poll() is None and peers[0].poll() is None  # still running: the kill is mid-run
     peers[0].send_signal(signal.SIGKILL)
     killed_at = time.monotonic()
@@ -159,8 +163,6 @@ def test_a_killed_pantograph_stops_the_catenary_with_a_named_fault(tmp_path, tra
     assert 'pantograph_0 silent for 2 s at step' in summary['reason']
     collector, _ = read_bag(tmp_path / 'killed')  # readable, and complete up to the step it stopped at
     assert len(collector.series(0, 1e-3).force) == summary['stopped_at_step']
-    final = [at for at, line in lines if line.startswith('catenary_node: safe hold:')]
-    print(f'{transport}: final line {final[0] - detected[0]:.2f} s after detection')
     print(f'{transport}: detected {detected[0] - killed_at:.2f} s after the kill, exited '
           f'{exited - detected[0]:.2f} s after that')
 
