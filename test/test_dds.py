@@ -122,6 +122,8 @@ def timed_lines(stream) -> list[tuple[float, str]]:
     return lines
 
 
+PROGRESS = re.compile(r' step (\d+)/(\d+) ')
+"""A progress line of the catenary node (not a terminal: about every 10 %): the step and the run's steps."""
 DETECTION_SLACK = 1.5
 """s a silent peer's detection may come after its timeout: the watchdog looks after each spin (at most 50 ms)
 and the process may wait for a core. Measured with a 2 s timeout and a load average of 8-10 on the 2-core
@@ -144,7 +146,7 @@ def test_a_killed_pantograph_stops_the_catenary_with_a_named_fault(tmp_path, tra
     lines = timed_lines(catenary.stderr)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not any(
-            (done := re.search(r' step (\d+)/(\d+) ', line)) and 10 * int(done[1]) >= int(done[2]) for _, line in lines):
+            (done := PROGRESS.search(line)) and 10 * int(done[1]) >= int(done[2]) for _, line in lines):
         time.sleep(0.02)
     assert catenary.poll() is None and peers[0].poll() is None  # still running: the kill is mid-run
     peers[0].send_signal(signal.SIGKILL)
