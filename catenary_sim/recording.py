@@ -159,7 +159,10 @@ class BagRecorder:
         self._writer = Writer(self.directory, version=9, storage_plugin=StoragePlugin.MCAP)
         for key, value in custom_data.items():
             self._writer.set_custom_data(key, value)
-        self._writer.open()
+        try:
+            self._writer.open()
+        except OSError as error:                  # no room even for the directory or the file's header
+            raise RecordingError(f'{self.directory}: {describe_error(error)}') from None
         self._connections: dict[str, Any] = {}
         self._batch: list[tuple[str, str, Any, int]] = []
         self._queue: queue.Queue[list[tuple[str, str, Any, int]] | None] = queue.Queue()
