@@ -11,6 +11,7 @@ through the samples gives the slope, in KB per minute and per 1000 exchange step
 one hour at 1 kHz (3.6 million steps).
 
     python bench/bench_soak.py [--scenario seed_tgv] [--minutes 10] [--every 1] [--real-time] [--json]
+    python bench/bench_soak.py --nodes [--domain 114] ...   # catenary_node + pantograph_node over DDS
 
 ``--json`` prints one JSON object (the samples and the slopes) instead of the table: the soak test
 (test/test_bounded_memory.py) runs this script for 40 s that way.
@@ -20,8 +21,10 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import os
 import resource
+import signal
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -80,7 +83,47 @@ def soak(scenario_name: str, minutes: float, every: float, real_time: bool) -> d
             'steps_per_s': rate, 'rss_start_kb': float(rss[settled][0]), 'rss_end_kb': float(rss[-1]),
             'slope_kb_per_min': per_second * 60, 'slope_kb_per_1000_steps': per_step * 1000,
             'projected_mb_per_hour_at_1khz': per_step * 3.6e6 / 1024,
-            'loop_timing': result.summary['loop_timing'], 'samples': samples, 'pid': os.getpid()}
+            'loop_timing': result.summary['loop_timing'], 'samples': samples}
+
+
+def soak_nodes(scenario_name: str, minutes: float, every: float, real_time: bool, domain: int) -> dict:
+    """The same with catenary_node and pantograph_node as processes over Cyclone DDS (loopback, ``domain``):
+    the catenary process's RSS (/proc/PID/statm) sampled every ``every`` s; the run stopped by SIGINT, its
+    steps from its summary; the slope fitted over the second half of the run (the set-up, the first
+    compilations and the analysis window's steps lie well before it)."""
+    common = ['--scenario', scenario_name, '--spans', 'endless', '--duration', '1e6', '--domain', str(domain),
+              '--transport', 'dds'] + (['--real-time'] if real_time else [])
+    nodes = [sys.executable, '-m', 'catenary_sim.nodes']
+    with tempfile.TemporaryDirectory() as folder:
+        out = Path(folder) / 'bag'
+        pantograph = subprocess.Popen(nodes + ['pantograph', *common, '--index', '0'], stdout=subprocess.DEVNULL,
+                                      stderr=subprocess.DEVNULL)
+        catenary = subprocess.Popen(nodes + ['catenary', *common, '--out', str(out)], stdout=subprocess.DEVNULL,
+                                    stderr=subprocess.DEVNULL)
+        samples: list[tuple[float, float]] = []
+        began = time.monotonic()
+        try:
+            while time.monotonic() - began < minutes * 60:
+                time.sleep(every)
+                with open(f'/proc/{catenary.pid}/statm', encoding='ascii') as statm:
+                    samples.append((time.monotonic() - began, int(statm.read().split()[1]) * PAGE_KB))
+        finally:
+            catenary.send_signal(signal.SIGINT)
+            catenary.wait(timeout=60)
+            pantograph.kill()
+            pantograph.wait()
+        summary = json.loads((out / 'summary.json').read_text())
+    wall = np.array([s[0] for s in samples])
+    rss = np.array([s[1] for s in samples])
+    settled = wall > wall[-1] / 2
+    per_second = float(np.polyfit(wall[settled], rss[settled], 1)[0])
+    rate = summary['exchange_steps'] / wall[-1]
+    return {'scenario': scenario_name, 'real_time': real_time, 'minutes': minutes,
+            'steps': summary['exchange_steps'], 'steps_per_s': rate, 'rss_start_kb': float(rss[settled][0]),
+            'rss_end_kb': float(rss[-1]), 'slope_kb_per_min': per_second * 60,
+            'slope_kb_per_1000_steps': per_second / rate * 1000,
+            'projected_mb_per_hour_at_1khz': per_second / rate * 3.6e6 / 1024,
+            'loop_timing': summary['loop_timing'], 'samples': samples}
 
 
 def main() -> None:
@@ -89,13 +132,18 @@ def main() -> None:
     parser.add_argument('--minutes', type=float, default=10.0, help='wall-clock minutes (default 10)')
     parser.add_argument('--every', type=float, default=1.0, help='s between RSS samples (default 1)')
     parser.add_argument('--real-time', action='store_true', help='pace the steps to the wall clock (1 kHz)')
+    parser.add_argument('--nodes', action='store_true',
+                        help='catenary_node and pantograph_node as processes over DDS (loopback)')
+    parser.add_argument('--domain', type=int, default=114, help='with --nodes: the DDS domain (default 114)')
     parser.add_argument('--json', action='store_true', help='print the result as one JSON object')
     args = parser.parse_args()
-    result = soak(args.scenario, args.minutes, args.every, args.real_time)
+    result = soak_nodes(args.scenario, args.minutes, args.every, args.real_time, args.domain) if args.nodes \
+        else soak(args.scenario, args.minutes, args.every, args.real_time)
     if args.json:
         print(json.dumps(result))
         return
-    print(f"{result['scenario']} endless, {'real time' if result['real_time'] else 'as fast as possible'}, "
+    print(f"{result['scenario']} endless{', two processes over DDS' if args.nodes else ''}, "
+          f"{'real time' if result['real_time'] else 'as fast as possible'}, "
           f"{result['minutes']:g} min: {result['steps']} steps ({result['steps_per_s']:.0f}/s after the warm-up)")
     print(f"RSS {result['rss_start_kb'] / 1024:.1f} MB after the warm-up, {result['rss_end_kb'] / 1024:.1f} MB "
           f"at the end; slope {result['slope_kb_per_min']:+.1f} KB/min, "
