@@ -380,6 +380,9 @@ def repair(directory: Path, custom_data: dict[str, str] | None = None) -> str:
     with open(path, 'rb') as stream:
         try:
             for record in StreamReader(stream, validate_crcs=True).records:
+                if isinstance(record, DataEnd):  # a closed file: its summary section is written again
+                    problem = 'its data section is complete'
+                    break
                 if isinstance(record, Schema):
                     schemas[record.id] = record.name
                 elif isinstance(record, Channel):
