@@ -18,7 +18,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from catenary_sim.cli.errors import USER_ERRORS
+from catenary_sim.cli.errors import MACHINE_ERRORS, MACHINE_EXIT, USER_ERRORS
 from catenary_sim.cli.run import (SCENARIO_HELP, add_run_options, add_scenario_option, add_train_options,
                                   default_directory, format_summary, interrupt_once, run_progress,
                                   scenario_from_args, scenario_of, settings_from_args, warn_validity)
@@ -223,8 +223,8 @@ def _apply_parameters(args: argparse.Namespace, parameters: dict[str, Any], argv
 
 
 def guarded(run: Callable[[], int], name: str) -> int:
-    """Run a node's body: bad input and faults in one line (exit 2), a safe hold exit 3, interruption
-    exit 130."""
+    """Run a node's body: bad input and faults in one line (exit 2), the machine's (a full disk) exit 1, a
+    safe hold exit 3, interruption exit 130."""
     try:
         with interrupt_once():
             return run()
@@ -234,9 +234,19 @@ def guarded(run: Callable[[], int], name: str) -> int:
     except (*USER_ERRORS, TimeoutError, ValueError, OSError) as error:
         print(f'{name}: {error}', file=sys.stderr)
         return 2
+    except MACHINE_ERRORS as error:
+        print(f'{name}: {error}', file=sys.stderr)
+        return MACHINE_EXIT
     except KeyboardInterrupt:
         print(f'{name}: interrupted', file=sys.stderr)
         return 130
+
+
+def report_fault(reason: str) -> None:
+    """The catenary node's line when it detects a fault, at once (its safe hold is out; closing may take
+    seconds more)."""
+    print(f'catenary_node: fault: {reason}; safe hold published, closing the recording', file=sys.stderr,
+          flush=True)
 
 
 def catenary_node_main(argv: Sequence[str] | None = None) -> int:
@@ -253,7 +263,7 @@ def catenary_node_main(argv: Sequence[str] | None = None) -> int:
         progress = run_progress(f'catenary_node {scenario.name}', settings)
         try:
             result = serve_catenary(scenario, settings, directory, transport, args.timeout, args.startup_timeout,
-                                    progress, args.real_time, args.hil)
+                                    progress, args.real_time, args.hil, on_fault=report_fault)
         finally:
             progress.done()
             transport.flush()            # a safe hold must reach the pantographs
