@@ -53,7 +53,8 @@ def soak(scenario_name: str, minutes: float, every: float, real_time: bool) -> d
     then stopped as by Ctrl-C (its bag closed, its summary written) and the slopes fitted."""
     scenario = scenario_from_args(scenario_name, argparse.Namespace(spans='endless', window_spans=None))
     settings = RunSettings.from_scenario(scenario)
-    settings = dataclasses.replace(settings, end=1e9)     # m: endless, stopped by the clock
+    # endless, stopped by the clock: as far as a run 100 times faster than real time would go
+    settings = dataclasses.replace(settings, end=settings.speed * minutes * 60 * 100)
     samples: list[tuple[float, int, float]] = []
     began = time.monotonic()
     due = began

@@ -18,6 +18,7 @@ from catenary_sim.dynamics import DEFAULT_MODAL_FMAX, CatenaryDynamics, WireStat
 from catenary_sim.mesh import Array
 from catenary_sim.model import CatenaryModel
 from catenary_sim.pantograph import CONTACT_MODELS, ContactState, PantographDynamics, static_equilibrium
+from catenary_sim.statistics import kept_positions
 from catenary_sim.steppers import STEPPERS
 from catenary_sim.units import to_kmh
 
@@ -25,12 +26,14 @@ DEFAULT_EXCHANGE_STEP = 1e-3
 """s: the lock-step exchange step Δtₓ (docs/DESIGN.md §4)."""
 
 
-MAX_EXCHANGE_STEPS = 10_000_000
-"""The most exchange steps of one run: 10⁴ s of simulated time at the 1 ms default step (an hour's run goes
-over 400 km of line at 150 km/h), hours of wall time. A speed of 1e-300 m/s once asked for 1e302 steps."""
+MAX_EXCHANGE_STEPS = 1_000_000_000
+"""The most exchange steps of one run: 10⁶ s of simulated time at the 1 ms default step, 11.6 days of a HIL
+session on an endless line at 1 kHz (a run's memory does not grow with its length: only the steps about the
+analysis window are kept). A speed of 1e-300 m/s once asked for 1e302 steps."""
 BYTES_PER_PANTOGRAPH_STEP = 1024
-"""Memory (bytes) a run holds per exchange step and pantograph until its statistics are computed
-(catenary_sim.recording.SeriesCollector: the wire state, the force and the supports' uplift of each step)."""
+"""Memory (bytes) a run holds per kept exchange step and pantograph until its statistics are computed
+(catenary_sim.recording.SeriesCollector: the wire state, the force and the supports' uplift of each step
+about the analysis window, statistics.kept_positions)."""
 MAX_RUN_MEMORY = 8 * 2**30
 """Bytes: the most memory a run's estimate (its model's DOFs × BYTES_PER_DOF and its steps × pantographs ×
 BYTES_PER_PANTOGRAPH_STEP) may reach. A fixed cap rather than a share of this machine's memory, so that a run
@@ -132,9 +135,11 @@ def _check_run_length(scenario: Scenario, settings: RunSettings, start: float, e
     steps = exchange_steps(start, end, settings)
     problems = []
     dofs = model_dofs(line, scenario.discretisation, scenario.droppers, line.window_spans or line.spans)  # type: ignore
-    memory = dofs * BYTES_PER_DOF + steps * settings.pantographs * BYTES_PER_PANTOGRAPH_STEP
+    low, high = kept_positions(line.analysis_window, settings.speed, settings.exchange_step)
+    kept = min(steps, math.ceil((high - low) / (settings.speed * settings.exchange_step)) + 1)
+    memory = dofs * BYTES_PER_DOF + kept * settings.pantographs * BYTES_PER_PANTOGRAPH_STEP
     if memory > MAX_RUN_MEMORY:
-        problems.append(f'memory: {dofs:.3g} DOFs and {steps} steps of {settings.pantographs} pantographs need '
+        problems.append(f'memory: {dofs:.3g} DOFs and {kept} kept steps of {settings.pantographs} pantographs need '
                         f'about {memory / 2**30:.3g} GiB; a run is limited to {MAX_RUN_MEMORY / 2**30:g} GiB '
                         '(MAX_RUN_MEMORY): a coarser mesh, a shorter run or fewer pantographs')
     leading = start + (settings.pantographs - 1) * settings.spacing + settings.speed * steps * settings.exchange_step

@@ -282,11 +282,12 @@ def test_pantographs_beyond_max_count_are_refused(scenarios):
 
 def test_a_run_beyond_the_memory_estimate_is_refused(scenarios):
     pantocat = scenarios['pantocat']
-    settings = RunSettings.from_scenario(pantocat, exchange_step=1e-5, speed=50.0)   # 1.2e6 steps
+    # 0.2 mm per step: 3.0e6 steps, of which the 110 m analysis window and 1 s of travel either side keep 1.05e6
+    settings = RunSettings.from_scenario(pantocat, exchange_step=4e-6, speed=50.0)
     assert check_settings(pantocat, settings) == []
     many = dataclasses.replace(settings, pantographs=8, spacing=10.0)
     problem, = check_settings(pantocat, many)
-    assert problem.startswith('memory: 3.52e+04 DOFs and 1210000 steps of 8 pantographs need about 9.37 GiB')
+    assert problem.startswith('memory: 3.52e+04 DOFs and 1050006 kept steps of 8 pantographs need about 8.15 GiB')
     assert f'limited to {MAX_RUN_MEMORY / 2**30:g} GiB (MAX_RUN_MEMORY)' in problem
 
 
