@@ -379,6 +379,10 @@ def _limit_memory() -> None:
     resource.setrlimit(resource.RLIMIT_AS, (WORKER_MEMORY, WORKER_MEMORY))
 
 
+class WorkerStartError(RuntimeError):
+    """The worker gave no READY line within WORKER_START_TIMEOUT."""
+
+
 class Worker:
     """The in-process worker, restarted after a hang or a death."""
 
@@ -393,7 +397,7 @@ class Worker:
                                             preexec_fn=_limit_memory, env=_environment())
             if self._read_line(WORKER_START_TIMEOUT).strip() != READY:
                 self.stop()
-                raise RuntimeError(f'the fuzz worker did not start within {WORKER_START_TIMEOUT:g} s')
+                raise WorkerStartError(f'the fuzz worker did not start within {WORKER_START_TIMEOUT:g} s')
         return self.process
 
     def _read_line(self, timeout: float) -> str:
@@ -413,7 +417,10 @@ class Worker:
         return self._request({'cli': argv}, timeout)
 
     def _request(self, request: dict[str, Any], timeout: float) -> tuple[str, str]:
-        process = self.start()
+        try:
+            process = self.start()
+        except WorkerStartError as failure:     # the machine too loaded, or the last case's memory not yet freed
+            return 'hang', str(failure)
         assert process.stdin is not None and process.stdout is not None
         process.stdin.write(json.dumps(request) + '\n')
         process.stdin.flush()
@@ -530,7 +537,8 @@ def campaign(seed: int = 14, cases: int = DEFAULT_CASES, cli_every: int = DEFAUL
                     if outcome in FAILURES:
                         report.failures.append(('CLI', outcome, f'#{index} {case.label}', message))
                     if progress:
-                        progress(f'#{index} {case.label}: CLI {outcome}')
+                        progress(f'#{index} {case.label}: CLI {outcome}; so far {dict(report.in_process)} in '
+                                 f'process, {dict(report.cli)} through the CLI')
                 if keep is None:
                     path.unlink()
         finally:
