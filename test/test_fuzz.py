@@ -269,7 +269,7 @@ def test_a_config_error_lists_at_most_max_listed_errors():
     with pytest.raises(ConfigError) as error:
         parse_scenario(text, 'many.yaml')
     assert len(error.value.errors) == MAX_LISTED_ERRORS + 5
-    assert str(error.value).splitlines()[1:] [-1] == '  ... and 5 more (MAX_LISTED_ERRORS)'
+    assert str(error.value).splitlines()[-1] == '  ... and 5 more (MAX_LISTED_ERRORS)'
     assert len(str(error.value).splitlines()) == MAX_LISTED_ERRORS + 2
 
 
