@@ -59,7 +59,7 @@ class BatchRun:
     """Why the run stopped early, as its summary says (None: it did not)."""
     started: float = 0.0
     """perf_counter at the start of the exchange"""
-    counts: dict[str, int] = field(default_factory=lambda: {'stale': 0, 'early': 0, 'duplicate': 0})
+    counts: dict[str, int] = field(default_factory=lambda: {'stale': 0, 'early': 0, 'duplicate': 0, 'foreign': 0})
 
     def record(self, topic: str, message: Any, msgtype: str | None = None) -> None:
         self.bag.write(topic, msgtype or CATENARY_TOPICS[topic], message, self.step * self.side.exchange_ns)

@@ -28,6 +28,7 @@ and larger batches hold the interpreter longer at a time (deadline misses in rea
 SCENARIO_KEY = 'catenary_sim.scenario'
 SETTINGS_KEY = 'catenary_sim.settings'
 HIL_KEY = 'catenary_sim.hil'
+RUN_ID_KEY = 'catenary_sim.run_id'
 """Custom data of a run relayed to controllers: its relay and emulated rig settings (JSON)."""
 _PANTOGRAPH_TOPIC = re.compile(r'^/pantograph_(\d+)/(uplift|contact_force)$')
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import secrets
 import signal
 import sys
 import threading
@@ -25,7 +26,7 @@ from catenary_sim.model import build_model
 from catenary_sim.nodes.catenary import CatenaryNode, SafeHoldError
 from catenary_sim.nodes.pantograph import PantographNode
 from catenary_sim.nodes.relay import SERVICE_WAIT, RelayNode, RelaySettings, make_relay
-from catenary_sim.recording import HIL_KEY, SCENARIO_KEY, SETTINGS_KEY, Recorder, SeriesCollector, open_recorder
+from catenary_sim.recording import HIL_KEY, RUN_ID_KEY, SCENARIO_KEY, SETTINGS_KEY, Recorder, SeriesCollector, open_recorder
 from catenary_sim.nodes.rig import attach_emulated_rig
 from catenary_sim.rig import RigSettings
 from catenary_sim.simulation import CatenarySide, RunError, RunSettings, make_pantographs
@@ -62,6 +63,11 @@ def pantograph_statistics(collector: SeriesCollector, exchange_step: float, wind
     return result
 
 
+RUN_ID_BYTES = 8
+"""A run's id: this many random bytes (secrets), as hex, drawn when its catenary starts; in summary.json
+(``run_id``, with ``peers``: the participant each pantograph index was bound to) and in the bag's custom
+data (RUN_ID_KEY)."""
+
 Drive = Callable[[CatenaryNode, Transport, Progress | None], None]
 """drive(node, transport, progress): start the node and deliver messages until it is finished."""
 
@@ -83,7 +89,9 @@ def record_run(scenario: Scenario, settings: RunSettings, directory: Path, trans
     started = time.perf_counter()
     side = CatenarySide(build_model(scenario, window_spans(scenario.line)), settings)
     collector = SeriesCollector()
-    custom = {SCENARIO_KEY: scenario.source_text, SETTINGS_KEY: json.dumps(dataclasses.asdict(settings))}
+    run_id = secrets.token_hex(RUN_ID_BYTES)
+    custom = {SCENARIO_KEY: scenario.source_text, SETTINGS_KEY: json.dumps(dataclasses.asdict(settings)),
+              RUN_ID_KEY: run_id}
     if hil is not None:
         custom[HIL_KEY] = json.dumps(hil)
     stopped: str | None = None
@@ -120,7 +128,7 @@ def record_run(scenario: Scenario, settings: RunSettings, directory: Path, trans
             held = _hold_signals()   # a second Ctrl-C or SIGTERM must not cut the closing short
         wall = time.perf_counter() - started
         summary = run_summary(scenario, settings, side, node, collector, wall, setup, recorder.count, stopped)
-        summary.update(extra or {})
+        summary.update(extra or {}, run_id=run_id, peers=list(node.peers))
         if hil is not None:
             summary['hil'] = hil
     (directory / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')

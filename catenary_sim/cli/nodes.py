@@ -72,7 +72,8 @@ def add_network_options(parser: argparse.ArgumentParser) -> None:
 def add_domain_option(parser: argparse.ArgumentParser) -> None:
     """--domain ID (default ROS_DOMAIN_ID or 0)."""
     parser.add_argument('--domain', type=domain_id, default=int(os.environ.get('ROS_DOMAIN_ID', '0')), metavar='ID',
-                        help='DDS domain id, 0-232 (default: ROS_DOMAIN_ID or 0); one run per domain')
+                        help='DDS domain id, 0-232 (default: ROS_DOMAIN_ID or 0); one run per domain (a catenary refuses '
+                             'to start where another run is)')
 
 
 def add_transport_option(parser: argparse.ArgumentParser) -> None:
@@ -282,7 +283,8 @@ def pantograph_node_main(argv: Sequence[str] | None = None) -> int:
         if isinstance(node, RelayNode):
             print(f'pantograph_{args.index} (relay {args.relay}): {json.dumps(node.summary())}')
         else:
-            print(f'pantograph_{args.index}: answered {node.expected_step} steps; dropped {node.counts}')
+            print(f'pantograph_{args.index}: answered {node.expected_step} steps of catenary participant '
+                  f'{node.catenary}; dropped {node.counts}')
         if node.held is not None:
             print(f'pantograph_{args.index}: safe hold: {node.held}', file=sys.stderr)
             return SAFE_HOLD_EXIT

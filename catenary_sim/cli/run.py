@@ -280,6 +280,10 @@ def format_summary(summary: dict[str, Any]) -> str:
                                                    f"{summary['stopped_at_step']}"
     lines.append(f"{state}: {summary['exchange_steps']} exchange steps, wall {summary['wall_s']:.2f} s "
                  f"(setup {summary['setup_s']:.2f} s), {summary['recorded_messages']} messages recorded")
+    if summary.get('run_id'):
+        dropped = summary['lockstep_dropped']
+        lines.append(f"run {summary['run_id']}; dropped: {dropped['stale']} stale, {dropped['early']} early, "
+                     f"{dropped['duplicate']} duplicate, {dropped['foreign']} foreign")
     return '\n'.join(lines)
 
 

@@ -6,6 +6,10 @@ catenary over [t_k, t_{k+1}) with those forces held. A message for another step 
 (later), a second answer to the same step a duplicate: each is counted and dropped, never applied. Every
 message it sends or accepts goes to the recorder.
 
+Identity (docs/DESIGN.md §9): each pantograph index is bound to the participant whose answer was the first
+applied; anything for that index from another participant is foreign, counted and never applied, and more
+than MAX_FOREIGN foreign messages stop the run with a safe hold naming the writer.
+
 Safety (docs/DESIGN.md §8): with the scenario's limits, every accepted contact force and the wire under every
 contact point are checked before they are used; a breach, a pantograph's request (its controller went
 silent) or a fault of the run's driver (``hold``) stops the run with a safe hold: /catenary/safe_hold with
@@ -24,12 +28,22 @@ import numpy as np
 
 from catenary_sim import messages as m
 from catenary_sim.simulation import CatenarySide
-from catenary_sim.transport import Transport
+from catenary_sim.transport import IN_PROCESS, Transport
 
 Record = Callable[[str, str, Any, int], None]
 """record(topic, msgtype, message, stamp_ns)"""
 
 FRAME = 'catenary'
+
+MAX_FOREIGN = 10
+"""Foreign messages (from a participant other than the bound peer) a node drops before it calls for a safe
+hold: a few may be in flight from a writer that has just appeared; a steady stream is another run or a rogue."""
+
+
+def foreign_hold_reason(count: int, sender: str, topic: str) -> str:
+    """The reason of the safe hold for ``count`` foreign messages, the last from ``sender`` on ``topic``."""
+    return (f'{count} foreign messages, more than the {MAX_FOREIGN} allowed, the last on {topic} from {sender} '
+            f'(another run or a rogue writer on this DDS domain)')
 
 
 class LoopTiming:
@@ -234,7 +248,9 @@ class CatenaryNode:
         self.record = record
         self.step = 0
         self.finished = False
-        self.counts = {'stale': 0, 'early': 0, 'duplicate': 0}
+        self.counts = {'stale': 0, 'early': 0, 'duplicate': 0, 'foreign': 0}
+        self.peers: list[str | None] = [None] * side.settings.pantographs
+        """The participant each pantograph index is bound to: the writer of its first applied answer."""
         self.limits = side.model.scenario.safety if side.settings.safety_limits else None
         self.safe_hold: str | None = None
         """The reason of the safe hold that stopped the run, if one did."""
@@ -247,10 +263,10 @@ class CatenaryNode:
         self._publishers = {topic: (msgtype, transport.publisher(topic, msgtype))
                             for topic, msgtype in CATENARY_TOPICS.items()}
         for i in range(pantographs):
-            transport.subscribe(contact_force_topic(i), m.CONTACT_FORCE,
-                                lambda message, index=i: self.on_contact_force(index, message))
-            transport.subscribe(hold_request_topic(i), m.SAFE_HOLD,
-                                lambda message, index=i: self.on_hold_request(index, message))
+            transport.subscribe_from(contact_force_topic(i), m.CONTACT_FORCE,
+                                     lambda message, sender, index=i: self.on_contact_force(index, message, sender))
+            transport.subscribe_from(hold_request_topic(i), m.SAFE_HOLD,
+                                     lambda message, sender, index=i: self.on_hold_request(index, message, sender))
         self.messages = CatenaryMessages(side, snapshot_period, status_period, snapshot_spacing)
         self._started: float | None = None
         self._computed = 0.0
@@ -276,8 +292,11 @@ class CatenaryNode:
         """The pantographs whose answer to the current step has not arrived."""
         return [i for i, force in enumerate(self._forces) if force is None]
 
-    def on_contact_force(self, index: int, message: Any) -> None:
-        """A pantograph's answer: applied only if it answers the current step, once."""
+    def on_contact_force(self, index: int, message: Any, sender: str = IN_PROCESS) -> None:
+        """A pantograph's answer, written by ``sender``: applied only if it answers the current step, once,
+        and comes from the participant index ``index`` is bound to (the first applied answer binds it)."""
+        if self._foreign(index, sender, contact_force_topic(index)):
+            return
         if self.finished or message.step < self.step:
             self.counts['stale'] += 1
             return
@@ -288,16 +307,30 @@ class CatenaryNode:
             self.counts['duplicate'] += 1
             return
         self._forces[index] = message
+        self.peers[index] = sender
         self.record(contact_force_topic(index), m.CONTACT_FORCE, message, self.time_ns)
         if (problem := contact_force_problem(index, message.force, self.limits)) is not None:
             self.hold(*problem)
         elif all(f is not None for f in self._forces):
             self._advance()
 
-    def on_hold_request(self, index: int, message: Any) -> None:
-        """Pantograph ``index`` asks for a safe hold (its controller failed)."""
+    def on_hold_request(self, index: int, message: Any, sender: str = IN_PROCESS) -> None:
+        """Pantograph ``index`` asks for a safe hold (its controller failed); before it is bound, anyone's
+        request is heeded (stopping is the safe side)."""
+        if self._foreign(index, sender, hold_request_topic(index)):
+            return
         self.record(hold_request_topic(index), m.SAFE_HOLD, message, self.time_ns)
         self.hold(message.cause, f'{message.source}: {message.reason}')
+
+    def _foreign(self, index: int, sender: str, topic: str) -> bool:
+        """Whether a message for pantograph ``index`` from ``sender`` is foreign (index bound to another
+        participant): then it is counted, and past MAX_FOREIGN the run is held."""
+        if self.peers[index] in (None, sender):
+            return False
+        self.counts['foreign'] += 1
+        if self.counts['foreign'] > MAX_FOREIGN:
+            self.hold('other', foreign_hold_reason(self.counts['foreign'], sender, topic))
+        return True
 
     def hold(self, cause: str, reason: str) -> None:
         """Stop the run with a safe hold: tell every pantograph why (``cause`` as in SafeHold.msg); nothing

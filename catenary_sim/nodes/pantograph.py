@@ -9,9 +9,10 @@ from __future__ import annotations
 from typing import Any, Protocol
 
 from catenary_sim import messages as m
-from catenary_sim.nodes.catenary import SAFE_HOLD_TOPIC, contact_force_topic, hold_request_topic, uplift_topic
+from catenary_sim.nodes.catenary import (MAX_FOREIGN, SAFE_HOLD_TOPIC, contact_force_topic, foreign_hold_reason,
+                                         hold_request_topic, uplift_topic)
 from catenary_sim.pantograph import ContactState
-from catenary_sim.transport import Transport
+from catenary_sim.transport import IN_PROCESS, Transport
 
 
 def contact_force_message(index: int, step: int, stamp_ns: int, answer: ContactState) -> Any:
@@ -30,12 +31,16 @@ class Pantograph(Protocol):
 class PantographEndpoint:
     """What every pantograph node does on the catenary's side of the lock-step, in /pantograph_<index>:
     take each step's Uplift, answer it with one ContactForce (``_respond`` → ``_answer``), and stop on a
-    safe hold (``held``)."""
+    safe hold (``held``). It binds to the participant of the first uplift it takes (``catenary``): uplifts
+    and safe holds from any other are foreign, counted and never heeded; past MAX_FOREIGN it asks its
+    catenary for a safe hold naming the writer."""
 
     def __init__(self, index: int, transport: Transport):
         self.index = index
         self.expected_step = 0
-        self.counts = {'stale': 0, 'early': 0, 'answered_again': 0}
+        self.counts = {'stale': 0, 'early': 0, 'answered_again': 0, 'foreign': 0}
+        self.catenary: str | None = None
+        """The participant of the catenary this pantograph is bound to, once it took a first uplift."""
         self.held: str | None = None
         """The reason of the safe hold that ended the run, once one came."""
         self._last_answer: Any = None
@@ -44,13 +49,24 @@ class PantographEndpoint:
         self._frame = f'pantograph_{index}'
         self._publish = transport.publisher(contact_force_topic(index), m.CONTACT_FORCE)
         self._publish_hold = transport.publisher(hold_request_topic(index), m.SAFE_HOLD)
-        transport.subscribe(uplift_topic(index), m.UPLIFT, self.on_uplift)
-        transport.subscribe(SAFE_HOLD_TOPIC, m.SAFE_HOLD, self.on_safe_hold)
+        transport.subscribe_from(uplift_topic(index), m.UPLIFT, self.on_uplift)
+        transport.subscribe_from(SAFE_HOLD_TOPIC, m.SAFE_HOLD, self.on_safe_hold)
 
-    def on_uplift(self, message: Any) -> None:
+    def _foreign(self, sender: str, topic: str) -> bool:
+        """Whether a message from ``sender`` is foreign (bound to another catenary): then it is counted, and
+        past MAX_FOREIGN a safe hold is asked for."""
+        if self.catenary in (None, sender):
+            return False
+        self.counts['foreign'] += 1
+        if self.counts['foreign'] > MAX_FOREIGN:
+            self.request_hold('other', foreign_hold_reason(self.counts['foreign'], sender, topic))
+        return True
+
+    def on_uplift(self, message: Any, sender: str = IN_PROCESS) -> None:
         """Answer the expected step. The step just answered, sent again, means the answer was lost: send it
-        again (the pantograph has moved on and cannot compute it anew). Count and drop any other."""
-        if self.held is not None:
+        again (the pantograph has moved on and cannot compute it anew). Count and drop any other, and
+        anything from a catenary other than the bound one."""
+        if self.held is not None or self._foreign(sender, uplift_topic(self.index)):
             return
         if message.step == self.expected_step - 1 and self._last_answer is not None:
             self.counts['answered_again'] += 1
@@ -60,6 +76,7 @@ class PantographEndpoint:
             self.counts['stale' if message.step < self.expected_step else 'early'] += 1
             return
         self._stamp_ns = m.time_ns(message.header.stamp)
+        self.catenary = sender
         self._respond(message)
 
     def _respond(self, uplift: Any) -> None:
@@ -71,8 +88,10 @@ class PantographEndpoint:
         self._publish(self._last_answer)
         self.expected_step += 1
 
-    def on_safe_hold(self, message: Any) -> None:
-        """The catenary stopped the run."""
+    def on_safe_hold(self, message: Any, sender: str = IN_PROCESS) -> None:
+        """The catenary stopped the run (before binding, any catenary's hold is heeded: the safe side)."""
+        if self._foreign(sender, SAFE_HOLD_TOPIC):
+            return
         if self.held is None:
             self.held = message.reason
 

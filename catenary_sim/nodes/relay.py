@@ -30,7 +30,7 @@ from catenary_sim.nodes.catenary import SafeHoldError, contact_force_topic, perc
 from catenary_sim.nodes.pantograph import PantographEndpoint
 from catenary_sim.pantograph import ContactState
 from catenary_sim.simulation import RunError
-from catenary_sim.transport import Transport
+from catenary_sim.transport import IN_PROCESS, Transport
 
 
 RESEND = 0.1
@@ -89,11 +89,11 @@ class RelayNode(PantographEndpoint):
         """A command is out and its measurement has not come."""
         return self._pending is not None
 
-    def on_uplift(self, message: Any) -> None:
-        if self._pending is not None and message.step == self._pending.step:
+    def on_uplift(self, message: Any, sender: str = IN_PROCESS) -> None:
+        if self._pending is not None and message.step == self._pending.step and sender == self.catenary:
             self.counts['awaiting_controller'] += 1   # the catenary sent it again; the controller has it
             return
-        super().on_uplift(message)
+        super().on_uplift(message, sender)
 
     def _respond(self, uplift: Any) -> None:
         height, velocity = (uplift.height, uplift.velocity) if self.compensator is None else \
@@ -146,9 +146,10 @@ class RelayNode(PantographEndpoint):
             self.request_hold('controller silent', reason)
             self.hold_controller('controller silent', reason)
 
-    def on_safe_hold(self, message: Any) -> None:
-        super().on_safe_hold(message)
-        self.hold_controller(message.cause, message.reason)
+    def on_safe_hold(self, message: Any, sender: str = IN_PROCESS) -> None:
+        super().on_safe_hold(message, sender)
+        if self.held is not None:
+            self.hold_controller(message.cause, message.reason)
 
     def hold_controller(self, kind: str, reason: str) -> None:
         """Tell the controller to hold at the last commanded position (once)."""

@@ -14,11 +14,12 @@ from pathlib import Path
 from typing import Any
 
 from catenary_sim.config import Scenario
-from catenary_sim.nodes.catenary import CatenaryNode, SafeHoldError, contact_force_topic, uplift_topic
+from catenary_sim.nodes.catenary import CATENARY_TOPICS, CatenaryNode, SafeHoldError, contact_force_topic, \
+    uplift_topic
 from catenary_sim.nodes.pantograph import PantographEndpoint, PantographNode
 from catenary_sim.nodes.relay import SERVICE_WAIT, RelayNode, RelaySettings, make_relay
 from catenary_sim.runner import Progress, RunResult, record_run
-from catenary_sim.simulation import RunSettings, exchange_steps, make_pantographs, run_span
+from catenary_sim.simulation import RunError, RunSettings, exchange_steps, make_pantographs, run_span
 from catenary_sim.transport import NetworkTransport
 
 
@@ -28,6 +29,19 @@ RESEND = 0.25
 
 class PeerSilent(SafeHoldError):
     """A peer did not answer within the timeout."""
+
+
+class AnotherRun(RunError):
+    """Another run's catenary writes on this one's topics: the domain is taken."""
+
+
+def refuse_another_catenary(transport: NetworkTransport, pantographs: int) -> None:
+    """AnotherRun naming it if another participant writes any of the catenary's topics (each pantograph's
+    uplift, /catenary/*; /clock is left out: a ROS graph may have its own): one run per DDS domain."""
+    for topic in [uplift_topic(i) for i in range(pantographs)] + [t for t in CATENARY_TOPICS if t != '/clock']:
+        if writers := transport.writers(topic):
+            raise AnotherRun(f'another run is on this DDS domain: {", ".join(writers.values())} writes {topic}; '
+                             'one run per domain (stop it, or give this one another --domain)')
 
 
 def serve_catenary(scenario: Scenario, settings: RunSettings, directory: Path, transport: NetworkTransport,
@@ -41,11 +55,13 @@ def serve_catenary(scenario: Scenario, settings: RunSettings, directory: Path, t
         transport.announce('catenary_node')
 
         def matched() -> bool:
+            refuse_another_catenary(transport, count)
             return all(transport.matched(uplift_topic(i)) for i in range(count)) and \
                 all(transport.readers_matched())
 
         transport.wait_for(matched, startup_timeout, f'not every one of the {count} pantograph(s) appeared '
                            f'(expected /pantograph_0 … /pantograph_{count - 1})')
+        refuse_another_catenary(transport, count)
         node.start()
         heard = resent = time.monotonic()
         while not node.finished:

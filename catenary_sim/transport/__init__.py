@@ -8,6 +8,7 @@ registered with ``subscribe``; ``spin_once`` delivers what has arrived. Implemen
 from __future__ import annotations
 
 import time
+import uuid
 from collections.abc import Callable
 from typing import Any, Protocol
 
@@ -16,6 +17,23 @@ DEPTH = 10
 
 Publish = Callable[[Any], None]
 Callback = Callable[[Any], None]
+SenderCallback = Callable[[Any, str], None]
+"""callback(message, sender): ``sender`` is the participant that wrote the message (see ``subscribe_from``)."""
+
+IN_PROCESS = 'in-process'
+"""The sender of every message on the in-process transport: one process, one participant."""
+
+
+PARTICIPANT_ENTITY = bytes([0, 0, 1, 0xc1])
+"""The entity id of a DDS participant (DDSI-RTPS ENTITYID_PARTICIPANT)."""
+
+
+def participant_of(gid: bytes) -> str:
+    """The participant of a DDS writer, from the writer's GUID (rmw's publisher GID: its first 16 bytes): the
+    GUID's 12-byte prefix with the participant's entity id (0x000001c1), written as DDS tools write a GUID
+    ('01101fa0-1a36-9f10-c5da-c32c000001c1'): the same string over Cyclone DDS and rclpy."""
+    return str(uuid.UUID(bytes=bytes(gid[:12]) + PARTICIPANT_ENTITY))
+
 
 
 class Transport(Protocol):
@@ -30,6 +48,12 @@ class Transport(Protocol):
         """Call ``callback(message)`` for every message arriving on ``topic``; ``lossless``: the reader keeps
         every message until it is taken (KEEP_ALL) and asks for those sent before it matched (TRANSIENT_LOCAL:
         it matches lossless writers only)."""
+
+    def subscribe_from(self, topic: str, msgtype: str, callback: SenderCallback, lossless: bool = False) -> None:
+        """As ``subscribe``, calling ``callback(message, sender)``: ``sender`` names the participant that wrote
+        the message (``participant_of`` its writer; IN_PROCESS for every message in one process), so that a
+        node hears only its own run's peers (docs/DESIGN.md §9). A writer that cannot be told apart from
+        another on the topic (rclpy: see transport.ros) is a sender no peer ever is."""
 
     def spin_once(self, timeout: float, max_messages: int) -> int:
         """Deliver up to ``max_messages`` arrived messages, waiting up to ``timeout`` s; how many were."""
@@ -58,6 +82,10 @@ class NetworkTransport(Transport, Protocol):
 
     def wait_for(self, condition: Callable[[], bool], timeout: float, what: str) -> None:
         """Until ``condition()``; TimeoutError naming ``what`` after ``timeout`` s."""
+
+    def writers(self, topic: str) -> dict[str, str]:
+        """The other participants with a writer on ``topic``: participant → how to name it (its GUID, and its
+        ROS node where the graph knows it)."""
 
     def announce(self, node_name: str, namespace: str = '/') -> None:
         """Make the node known to ROS 2 tools."""

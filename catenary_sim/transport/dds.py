@@ -20,7 +20,8 @@ import time
 from typing import Any
 
 import numpy as np
-from cyclonedds.core import Policy, Qos, ReadCondition, SampleState, ViewState, InstanceState, WaitSet
+from cyclonedds.builtin import BuiltinDataReader, BuiltinTopicDcpsPublication
+from cyclonedds.core import DDSException, Policy, Qos, ReadCondition, SampleState, ViewState, InstanceState, WaitSet
 from cyclonedds.domain import Domain, DomainParticipant
 from cyclonedds.idl import IdlStruct, make_idl_struct
 from cyclonedds.idl import types as idl
@@ -31,7 +32,7 @@ from cyclonedds.util import duration
 from rosbags.typesys.store import Nodetype
 
 from catenary_sim import messages as m
-from catenary_sim.transport import DEPTH, Callback, Publish, wait_until
+from catenary_sim.transport import DEPTH, Callback, Publish, SenderCallback, wait_until
 
 _DOMAINS: dict[int, Domain] = {}
 """The configured domains of this process (Cyclone allows one configuration per domain id and process)."""
@@ -142,7 +143,10 @@ class DdsTransport:
         self.types = DdsTypes()
         self._topics: dict[str, Topic] = {}
         self._writers: dict[str, DataWriter] = {}
-        self._readers: list[tuple[DataReader, str, Callback]] = []
+        self._readers: list[tuple[DataReader, str, SenderCallback]] = []
+        self._senders: dict[int, str] = {}
+        """publication handle → the participant of that writer"""
+        self._publications: BuiltinDataReader | None = None
         self._waitset = WaitSet(self.participant)
 
     @staticmethod
@@ -177,6 +181,12 @@ class DdsTransport:
         return lambda message: writer.write(self.types.to_dds(message, msgtype))
 
     def subscribe(self, topic: str, msgtype: str, callback: Callback, lossless: bool = False) -> None:
+        self.subscribe_from(topic, msgtype, lambda message, sender: callback(message), lossless)
+
+    def subscribe_from(self, topic: str, msgtype: str, callback: SenderCallback, lossless: bool = False) -> None:
+        """The sender of a sample is the participant of its writer, from the sample's publication handle and
+        the reader's matched publication data (nothing on the wire: the writer's GUID is in every RTPS
+        message)."""
         reader = DataReader(self.participant, self._topic(topic, msgtype), qos=self._qos(msgtype, lossless))
         self._waitset.attach(ReadCondition(reader, SampleState.Any | ViewState.Any | InstanceState.Any))
         self._readers.append((reader, msgtype, callback))
@@ -198,9 +208,31 @@ class DdsTransport:
             for sample in reader.take(N=max(1, max_messages - delivered)):
                 if not isinstance(sample, data_class):   # an instance-state notice (a writer went away)
                     continue
-                callback(self.types.from_dds(sample, msgtype))
+                callback(self.types.from_dds(sample, msgtype),
+                         self._sender(reader, sample.sample_info.publication_handle))
                 delivered += 1
         return delivered
+
+    def _sender(self, reader: DataReader, handle: int) -> str:
+        """The participant of the writer with publication handle ``handle`` (a writer already gone, whose
+        data was still queued: a name no peer has)."""
+        if handle not in self._senders:
+            try:
+                self._senders[handle] = str(reader.get_matched_publication_data(handle).participant_key)
+            except DDSException:
+                return f'unmatched writer {handle:#x}'
+        return self._senders[handle]
+
+    def writers(self, topic: str) -> dict[str, str]:
+        """The other participants with a live writer on ``topic`` (DCPSPublication, the discovery's builtin
+        topic), each named by its GUID."""
+        if self._publications is None:
+            self._publications = BuiltinDataReader(self.participant, BuiltinTopicDcpsPublication)
+        own, name = str(self.participant.guid), dds_topic(topic)
+        alive = [s for s in self._publications.read(N=100_000)
+                 if s.sample_info.instance_state == InstanceState.Alive and s.topic_name == name]
+        return {str(s.participant_key): f'participant {s.participant_key}' for s in alive
+                if str(s.participant_key) != own}
 
     def wait_for(self, condition: Any, timeout: float, what: str) -> None:
         """Poll ``condition()`` until true; TimeoutError naming ``what`` after ``timeout`` s."""
@@ -243,6 +275,7 @@ class DdsTransport:
     def close(self) -> None:
         self._waitset = None  # type: ignore[assignment]
         self._discovery = None
+        self._publications = None
         self._readers.clear()
         self._writers.clear()
         self._topics.clear()

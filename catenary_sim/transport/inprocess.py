@@ -4,14 +4,14 @@ from __future__ import annotations
 from collections import defaultdict, deque
 from typing import Any
 
-from catenary_sim.transport import Callback, Publish
+from catenary_sim.transport import IN_PROCESS, Callback, Publish, SenderCallback
 
 
 class InProcessTransport:
     """All nodes in one process; a published message is queued and delivered by ``spin_once``."""
 
     def __init__(self) -> None:
-        self._subscribers: dict[str, list[Callback]] = defaultdict(list)
+        self._subscribers: dict[str, list[SenderCallback]] = defaultdict(list)
         self._queue: deque[tuple[str, Any]] = deque()
         self._types: dict[str, str] = {}
 
@@ -26,6 +26,10 @@ class InProcessTransport:
         return lambda message: self._queue.append((topic, message))
 
     def subscribe(self, topic: str, msgtype: str, callback: Callback, lossless: bool = False) -> None:
+        self.subscribe_from(topic, msgtype, lambda message, sender: callback(message))
+
+    def subscribe_from(self, topic: str, msgtype: str, callback: SenderCallback, lossless: bool = False) -> None:
+        """Every message comes from this one process: its sender is IN_PROCESS."""
         self._check_type(topic, msgtype)
         self._subscribers[topic].append(callback)
 
@@ -35,7 +39,7 @@ class InProcessTransport:
         while self._queue and delivered < max_messages:
             topic, message = self._queue.popleft()
             for callback in self._subscribers[topic]:
-                callback(message)
+                callback(message, IN_PROCESS)
             delivered += 1
         return delivered
 

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from catenary_sim import messages as m
-from catenary_sim.transport import DEPTH, Callback, Publish, wait_until
+from catenary_sim.transport import DEPTH, Callback, Publish, SenderCallback, participant_of, wait_until
 
 
 NO_LINGER = '<Internal><WriterLingerDuration>0 s</WriterLingerDuration></Internal>'
@@ -80,6 +80,8 @@ class RclpyTransport:
         self._publishers: dict[str, Any] = {}
         self._subscriptions: list[Any] = []
         self._delivered = 0
+        self.participant: str | None = None
+        """This process's participant (``participant_of`` the GID of its first publisher), once it has one."""
 
     def parameters(self) -> dict[str, Any]:
         """The node's parameters given with --ros-args -p / --params-file, by name."""
@@ -98,9 +100,13 @@ class RclpyTransport:
                 self.node.declare_parameter(name, value, ParameterDescriptor(dynamic_typing=True, read_only=True))
 
     def publisher(self, topic: str, msgtype: str, lossless: bool = False) -> Publish:
+        before = self._publisher_gids(topic)
         publisher = self.node.create_publisher(ros_class(msgtype), topic,
                                                self._lossless_qos if lossless else self._qos)
         self._publishers[topic] = publisher
+        if self.participant is None:   # the graph lists a node's own publisher as soon as it is made
+            new = self._publisher_gids(topic) - before
+            self.participant = participant_of(new.pop()) if len(new) == 1 else None
         store = m.typestore()
         return lambda message: publisher.publish(bytes(store.serialize_cdr(message, msgtype)))
 
@@ -113,6 +119,44 @@ class RclpyTransport:
 
         self._subscriptions.append(self.node.create_subscription(
             ros_class(msgtype), topic, deliver, self._lossless_qos if lossless else self._qos, raw=True))
+
+    def subscribe_from(self, topic: str, msgtype: str, callback: SenderCallback, lossless: bool = False) -> None:
+        """rclpy's MessageInfo carries no publisher GID (Jazzy: timestamps and sequence numbers only), so the
+        sender is known from the graph: while exactly one writer is matched with the subscription (and the
+        graph lists one), it is that writer's participant; with several, a message cannot be told apart and
+        its sender is 'one of …' naming them, which no peer is (never applied). 60 µs a message."""
+        store = m.typestore()
+
+        def deliver(raw: bytes) -> None:
+            self._delivered += 1
+            callback(store.deserialize_cdr(raw, msgtype), self._sender(subscription, topic))
+
+        subscription = self.node.create_subscription(
+            ros_class(msgtype), topic, deliver, self._lossless_qos if lossless else self._qos, raw=True)
+        self._subscriptions.append(subscription)
+
+    def _sender(self, subscription: Any, topic: str) -> str:
+        """The participant of the one writer on ``topic``; 'one of …' if there are several (see
+        ``subscribe_from``)."""
+        writers = self.node.get_publishers_info_by_topic(topic)
+        if subscription.get_publisher_count() == 1 and len(writers) == 1:
+            return participant_of(bytes(writers[0].endpoint_gid))
+        return 'one of ' + ', '.join(sorted(self._name(writer) for writer in writers))
+
+    @staticmethod
+    def _name(writer: Any) -> str:
+        """A graph entry as '/namespace/node (participant GUID)'."""
+        node = f'{writer.node_namespace.rstrip("/")}/{writer.node_name}'
+        return f'{node} (participant {participant_of(bytes(writer.endpoint_gid))})'
+
+    def _publisher_gids(self, topic: str) -> set[bytes]:
+        return {bytes(writer.endpoint_gid) for writer in self.node.get_publishers_info_by_topic(topic)}
+
+    def writers(self, topic: str) -> dict[str, str]:
+        """The other participants with a publisher on ``topic`` (the ROS graph), named by node and GUID."""
+        return {participant_of(bytes(writer.endpoint_gid)): self._name(writer)
+                for writer in self.node.get_publishers_info_by_topic(topic)
+                if participant_of(bytes(writer.endpoint_gid)) != self.participant}
 
     def matched(self, topic: str) -> int:
         return self._publishers[topic].get_subscription_count()
