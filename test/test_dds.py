@@ -160,31 +160,16 @@ def test_nodes_announce_themselves_for_ros_tools():
     assert bytes(info.gid.data) == node.participant.guid.bytes
 
 
-def test_stale_early_and_duplicate_messages_over_dds_are_dropped(scenarios, tmp_path):
-    # A third participant on the loopback graph answers for pantograph 0 too: every real answer again (a
-    # duplicate, or stale if the step is already over), one for a step far ahead (early) and one for the
-    # step before (stale), all with absurd forces. The catenary must count them and apply none: its forces
-    # equal the in-process run's.
+def _forger(domain: int, forged: float):
+    """A rogue participant that answers every uplift of pantograph 0 at once with ``forged`` N for the same
+    (current) step, racing the real pantograph; returns its participant's GUID and a stop() that ends it."""
     import threading
-    catenary, peers = _launch(tmp_path, BASE + 8, ['--pantographs', '2', '--spacing', '40'], 'rogue')
-    rogue = DdsTransport(domain_id=BASE + 8)
+    rogue = DdsTransport(domain_id=domain)
     publish = rogue.publisher('/pantograph_0/contact_force', m.CONTACT_FORCE)
     force_class = m.message_class(m.CONTACT_FORCE)
-
-    def bogus(uplift) -> None:
-        for step in [uplift.step + 1000] + ([uplift.step - 1] if uplift.step else []):
-            publish(force_class(header=uplift.header, step=step, force=1e6, in_contact=True, head_height=0.0,
-                                head_velocity=0.0))
-
-    repeated: set[int] = set()
-
-    def repeat(answer) -> None:  # once per step: the copy comes back to this participant's own reader too
-        if answer.force != 1e6 and answer.step not in repeated:
-            repeated.add(answer.step)
-            publish(answer)
-
-    rogue.subscribe('/pantograph_0/uplift', m.UPLIFT, bogus)
-    rogue.subscribe('/pantograph_0/contact_force', m.CONTACT_FORCE, repeat)
+    rogue.subscribe('/pantograph_0/uplift', m.UPLIFT, lambda uplift: publish(force_class(
+        header=m.header(m.time_ns(uplift.header.stamp), 'pantograph_0'), step=uplift.step, force=forged,
+        in_contact=True, head_height=0.0, head_velocity=0.0)))
     done = threading.Event()
 
     def spin() -> None:
@@ -193,21 +178,75 @@ def test_stale_early_and_duplicate_messages_over_dds_are_dropped(scenarios, tmp_
 
     thread = threading.Thread(target=spin, daemon=True)
     thread.start()
-    try:
-        assert catenary.wait(timeout=120) == 0, catenary.communicate()[1]
-    finally:
+
+    def stop() -> None:
         done.set()
         thread.join()
+        rogue.close()
+    return str(rogue.participant.guid), stop
+
+
+def test_a_rogue_writers_answers_are_foreign_never_applied_and_end_in_a_named_safe_hold(scenarios, tmp_path):
+    # A participant that joins a running run (PantoCat, several seconds) and answers every uplift of
+    # pantograph 0 for the current step with a plausible 100 N (before 0.7.x: 1 388 forces changed, the run
+    # "complete"). Its answers are foreign: counted, none applied (every recorded force is the run alone's,
+    # bit for bit), and past MAX_FOREIGN the run ends in a safe hold naming the rogue's participant.
+    from catenary_sim.nodes.catenary import MAX_FOREIGN
+    catenary, peers = _launch(tmp_path, BASE + 8, [], 'rogue', scenario='pantocat')
+    deadline = time.monotonic() + 60
+    while not (tmp_path / 'rogue').exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.5)                             # mid-run: the peers are bound
+    rogue, stop = _forger(BASE + 8, 100.0)
+    try:
+        _, error = catenary.communicate(timeout=120)
+    finally:
+        stop()
+    for peer in peers:
+        peer.communicate(timeout=30)
     summary = json.loads((tmp_path / 'rogue' / 'summary.json').read_text())
-    dropped = summary['lockstep_dropped']
-    assert dropped['early'] > 0 and dropped['stale'] > 0 and dropped['stale'] + dropped['duplicate'] > 100
-    scenario = scenarios['seed_tgv']
-    reference = run_in_process(scenario, RunSettings.from_scenario(scenario, pantographs=2, spacing=40.0),
-                               tmp_path / 'clean')
-    over_dds, _ = read_bag(tmp_path / 'rogue')
-    clean, _ = read_bag(reference.directory)
-    for i in range(2):
-        assert np.array_equal(over_dds.series(i, 1e-3).force, clean.series(i, 1e-3).force)
+    assert catenary.returncode == 3 and summary['complete'] is False, error
+    assert f'{MAX_FOREIGN + 1} foreign messages' in summary['safe_hold']
+    assert f'from {rogue}' in summary['safe_hold'] and rogue in error
+    assert summary['lockstep_dropped']['foreign'] == MAX_FOREIGN + 1
+    scenario = scenarios['pantocat']
+    reference = run_in_process(scenario, RunSettings.from_scenario(scenario), tmp_path / 'alone')
+    attacked, _ = read_bag(tmp_path / 'rogue')
+    alone, _ = read_bag(reference.directory)
+    applied = attacked.series(0, 1e-3).force
+    assert len(applied) == summary['stopped_at_step'] > 0
+    assert np.array_equal(applied, alone.series(0, 1e-3).force[:len(applied)])   # forged forces applied: 0
+
+
+def test_a_second_run_on_the_domain_is_refused_naming_the_first_which_stays_correct(scenarios, tmp_path):
+    # `catenary-sim launch` twice on one domain (before 0.7.x: the second's pantograph could answer the
+    # first's catenary, whose forces were then wrong although "complete", and the second stopped with a
+    # misleading "silent at step 0"). The second catenary finds the first's writers and refuses in a line
+    # naming it (exit 2); the first completes with the forces of the run alone.
+    domain = str(BASE + 12)
+    first = subprocess.Popen([sys.executable, '-m', 'catenary_sim', 'launch', 'pantocat', '--domain', domain,
+                              '--transport', 'dds', '--out', str(tmp_path / 'first')],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not (tmp_path / 'first').exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    second = subprocess.Popen([sys.executable, '-m', 'catenary_sim', 'launch', 'seed_tgv', '--domain', domain,
+                               '--transport', 'dds', '--timeout', '2', '--out', str(tmp_path / 'second')],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    out, error = second.communicate(timeout=120)
+    assert first.wait(timeout=120) == 0, first.communicate()[1]
+    refusal = [line for line in error.splitlines() if line.startswith('catenary_node: ')]
+    assert second.returncode != 0 and len(refusal) == 1, error
+    assert 'another run is on this DDS domain: participant' in refusal[0] and 'one run per domain' in refusal[0]
+    assert 'INCOMPLETE: AnotherRun' in out
+    summary = json.loads((tmp_path / 'first' / 'summary.json').read_text())
+    assert summary['complete'] and summary['lockstep_dropped']['foreign'] == 0
+    scenario = scenarios['pantocat']
+    reference = run_in_process(scenario, RunSettings.from_scenario(scenario), tmp_path / 'alone')
+    assert summary['pantographs'] == reference.summary['pantographs']
+    run, _ = read_bag(tmp_path / 'first')
+    alone, _ = read_bag(reference.directory)
+    assert np.array_equal(run.series(0, 1e-3).force, alone.series(0, 1e-3).force)
 
 
 def _default_sigint() -> None:

@@ -91,7 +91,7 @@ def test_stale_early_and_duplicate_answers_are_counted_and_never_applied(scenari
     while not node.finished:
         assert transport.spin_once(max_messages=100) > 0
     steps = side.steps
-    assert node.counts == {'duplicate': steps, 'early': steps, 'stale': steps - 1}
+    assert node.counts == {'duplicate': steps, 'early': steps, 'stale': steps - 1, 'foreign': 0}
     recorded = np.array([collector.series(i, settings.exchange_step).force for i in (0, 1)]).T
     assert np.array_equal(recorded, monolithic_forces(scenario, settings))
 

@@ -1,7 +1,8 @@
 """Nodes as separate processes: the catenary or one pantograph, on a transport between processes (DDS).
 
 The lock-step protocol is the same as in one process (catenary_sim.nodes); what is added here is what a
-network needs: start only when every expected peer is matched; send the current step again to a peer that
+network needs: start only when every expected peer is matched, and bind each node to the peer it matched
+(docs/DESIGN.md §9: a catenary refuses to start where another run is); send the current step again to a peer that
 has not answered it after RESEND s (a late joiner or a lost sample: matching only says that *some* reader is
 there); and a watchdog on the peers: a peer silent for longer than ``timeout`` is a fault, reported with the
 peer and the step, after which the catenary side closes its recording (an incomplete summary says why).
@@ -44,6 +45,16 @@ def refuse_another_catenary(transport: NetworkTransport, pantographs: int) -> No
                              'one run per domain (stop it, or give this one another --domain)')
 
 
+def sole_writer(transport: NetworkTransport, topic: str) -> str | None:
+    """The participant that writes ``topic``, the peer bound at the handshake (None if the graph does not
+    list it yet: then the first applied message binds); AnotherRun naming them if several do."""
+    writers = transport.writers(topic)
+    if len(writers) > 1:
+        raise AnotherRun(f'{len(writers)} writers on {topic}: {", ".join(writers.values())}; another run or a '
+                         'rogue writer on this DDS domain')
+    return next(iter(writers), None)
+
+
 def serve_catenary(scenario: Scenario, settings: RunSettings, directory: Path, transport: NetworkTransport,
                    timeout: float, startup_timeout: float, progress: Progress | None = None,
                    real_time: bool = False, hil: dict[str, Any] | None = None) -> RunResult:
@@ -62,6 +73,8 @@ def serve_catenary(scenario: Scenario, settings: RunSettings, directory: Path, t
         transport.wait_for(matched, startup_timeout, f'not every one of the {count} pantograph(s) appeared '
                            f'(expected /pantograph_0 … /pantograph_{count - 1})')
         refuse_another_catenary(transport, count)
+        for i in range(count):
+            node.peers[i] = sole_writer(transport, contact_force_topic(i))
         node.start()
         heard = resent = time.monotonic()
         while not node.finished:
@@ -104,6 +117,7 @@ def serve_pantograph(scenario: Scenario, settings: RunSettings, index: int, tran
         transport.wait_for(lambda: transport.matched(contact_force_topic(index)) > 0 and
                            all(transport.readers_matched()), startup_timeout,
                            f'the catenary node did not appear for /pantograph_{index}')
+        node.catenary = sole_writer(transport, uplift_topic(index))
         heard = time.monotonic()
         while node.expected_step < steps and node.held is None:
             if isinstance(node, RelayNode) and node.awaiting:
