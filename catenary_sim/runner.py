@@ -74,20 +74,25 @@ Drive = Callable[[CatenaryNode, Transport, Progress | None], None]
 
 def record_run(scenario: Scenario, settings: RunSettings, directory: Path, transport: Transport, drive: Drive,
                progress: Progress | None = None, real_time: bool = False, extra: dict[str, Any] | None = None,
-               hil: dict[str, Any] | None = None, bag: bool = True) -> RunResult:
+               hil: dict[str, Any] | None = None, bag: bool = True, prepare: Callable[[], None] | None = None
+               ) -> RunResult:
     """The catenary side of a run on any transport: build it, let ``drive`` exchange every step, record
     everything into ``directory`` (must not exist; with ``bag`` False the messages are only counted) and
     write summary.json, also when interrupted, failed or
     stopped by a safe hold (then marked incomplete, with the reason; the failure, or SafeHoldError, is raised
     again after the bag is closed). Whatever stops a run early commands a safe hold first. ``extra``: entries
     the drive fills in (also when it fails) for the summary. ``hil``: the settings of a run relayed to
-    controllers (``hil_settings``), kept in the bag's custom data and in the summary like the run settings."""
+    controllers (``hil_settings``), kept in the bag's custom data and in the summary like the run settings.
+    ``prepare()`` is called once the model is built, before the node's endpoints and the bag are made (a
+    node's check that its DDS domain is free: an error there leaves nothing behind)."""
     directory = Path(directory)
     if directory.exists():
         raise FileExistsError(f'--out: {directory} exists; a run writes a new directory (remove it or choose '
                               'another)')
     started = time.perf_counter()
     side = CatenarySide(build_model(scenario, window_spans(scenario.line)), settings)
+    if prepare is not None:
+        prepare()
     collector = SeriesCollector()
     run_id = secrets.token_hex(RUN_ID_BYTES)
     custom = {SCENARIO_KEY: scenario.source_text, SETTINGS_KEY: json.dumps(dataclasses.asdict(settings)),

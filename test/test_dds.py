@@ -249,6 +249,35 @@ def test_a_second_run_on_the_domain_is_refused_naming_the_first_which_stays_corr
     assert np.array_equal(run.series(0, 1e-3).force, alone.series(0, 1e-3).force)
 
 
+def test_a_nodes_sockets_are_on_loopback_but_for_cyclones_two_unicast_receivers():
+    # A pantograph node (waiting for its catenary) over the shipped loopback configuration: no TCP socket, and
+    # every UDP socket on 127.0.0.1 but the two Cyclone DDS 11 binds to 0.0.0.0 whatever its interface: the
+    # unicast receivers of discovery and data, on the RTPS ports of its participant index i (7400 + 250 d + 10
+    # + 2 i, and + 1). ddsi_udp_create_conn binds DDSI_TRAN_QOS_RECV_UC to ANY unconditionally; 0.10's
+    # Internal/BindUnicastToInterfaceAddr is gone (11.0.1 refuses it: "unknown element"). README "Loopback".
+    import psutil
+    domain = BASE + 13
+    node = subprocess.Popen(NODES + ['pantograph', '--scenario', 'seed_tgv', '--domain', str(domain),
+                                     '--transport', 'dds'], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        deadline, sockets = time.monotonic() + 60, []
+        while len(sockets) < 3 and time.monotonic() < deadline:     # the participant's sockets are made at once
+            time.sleep(0.2)
+            sockets = psutil.Process(node.pid).net_connections(kind='inet')
+        time.sleep(0.5)
+        sockets = psutil.Process(node.pid).net_connections(kind='inet')
+    finally:
+        node.kill()
+        node.communicate()
+    import socket
+    assert not [s for s in sockets if s.type == socket.SOCK_STREAM]
+    udp = {(s.laddr.ip, s.laddr.port) for s in sockets if s.type == socket.SOCK_DGRAM}
+    anywhere = sorted(port for ip, port in udp if ip != '127.0.0.1')
+    assert {ip for ip, _ in udp} == {'127.0.0.1', '0.0.0.0'} and len(anywhere) == 2, udp
+    index = (anywhere[0] - 7400 - 250 * domain - 10) / 2
+    assert index == int(index) and 0 <= index <= 50 and anywhere[1] == anywhere[0] + 1
+
+
 def _default_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 

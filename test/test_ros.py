@@ -350,6 +350,65 @@ def test_the_relay_lock_steps_with_a_plain_rclpy_controller_and_holds_it(ros_on,
             assert hold and 'controller silent for 1 s at step 1000' in hold[0], ros.output(name)
 
 
+ROGUE = textwrap.dedent('''
+    # A rogue rclpy node: it answers every uplift of pantograph 0 at once with a plausible 100 N for the same
+    # (current) step, racing the real pantograph.
+    import rclpy
+    from catenary_msgs.msg import ContactForce, Uplift
+    rclpy.init()
+    node = rclpy.create_node('rogue')
+    publisher = node.create_publisher(ContactForce, '/pantograph_0/contact_force', 10)
+
+    def forge(uplift):
+        publisher.publish(ContactForce(header=uplift.header, step=uplift.step, force=100.0, in_contact=True))
+
+    node.create_subscription(Uplift, '/pantograph_0/uplift', forge, 10)
+    print('ready', flush=True)
+    while True:
+        rclpy.spin_once(node, timeout_sec=0.1)
+''')
+
+
+# --- identity: one run per domain, foreign writers never heard --------------------------------------------------
+
+def test_a_rogue_rclpy_writer_is_foreign_never_applied_and_the_second_catenary_is_refused(ros_on, tmp_path):
+    # Over rclpy (its MessageInfo has no publisher GID: the graph tells the writers apart, transport.ros).
+    # A rogue node joining a running PantoCat run and forging 100 N answers for the current step: none is
+    # applied (the recorded forces are the run alone's, bit for bit) and the run ends in a safe hold naming it.
+    # Then a second catenary_node on the domain of a running one refuses to start, naming it.
+    from catenary_sim.nodes.catenary import MAX_FOREIGN
+    ros = ros_on(12)
+    out = tmp_path / 'attacked'
+    pantograph = ros.start('ros2', 'run', 'catenary_sim', 'pantograph_node', '--scenario', 'pantocat',
+                           name='pantograph')
+    catenary = ros.start('ros2', 'run', 'catenary_sim', 'catenary_node', '--scenario', 'pantocat', '--out',
+                         str(out), '--real-time', name='catenary')     # paced: still running when the second comes
+    deadline = time.monotonic() + 60
+    while not out.exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    second = ros.start('ros2', 'run', 'catenary_sim', 'catenary_node', '--scenario', 'seed_tgv', '--out',
+                       str(tmp_path / 'second'), name='second')
+    assert second.wait(timeout=120) == 2 and not (tmp_path / 'second').exists()
+    refusal = ros.output('second').strip().splitlines()[-1]
+    assert refusal.startswith('catenary_node: another run is on this DDS domain: /catenary_node (participant '), \
+        refusal
+    assert catenary.poll() is None, ros.output('catenary')       # the first runs on, undisturbed
+    script = tmp_path / 'rogue.py'
+    script.write_text(ROGUE)
+    rogue = ros.start(sys.executable, str(script), name='rogue')
+    assert catenary.wait(timeout=180) == 3, ros.output('catenary')
+    pantograph.wait(timeout=60)
+    os.killpg(rogue.pid, signal.SIGKILL)
+    rogue.wait()
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['complete'] is False and f'{MAX_FOREIGN + 1} foreign messages' in summary['safe_hold']
+    assert '/rogue (participant ' in summary['safe_hold'], summary['safe_hold']
+    applied = _forces(out)
+    alone = _forces(_in_process('pantocat', tmp_path / 'alone'))
+    assert len(applied) == summary['stopped_at_step'] > 0
+    assert np.array_equal(applied, alone[:len(applied)])          # forged forces applied: 0
+
+
 # --- ros2 bag ------------------------------------------------------------------------------------------------
 
 COUNTING_SUBSCRIBER = textwrap.dedent('''

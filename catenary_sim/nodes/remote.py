@@ -93,7 +93,10 @@ def serve_catenary(scenario: Scenario, settings: RunSettings, directory: Path, t
                 node.hold('peer silent', reason)
                 raise PeerSilent(reason)
 
-    return record_run(scenario, settings, directory, transport, drive, progress, real_time, hil=hil)
+    # before its endpoints exist (over rclpy a second writer on a topic makes every message on it foreign)
+    # and again until the pantographs are matched
+    return record_run(scenario, settings, directory, transport, drive, progress, real_time, hil=hil,
+                      prepare=lambda: refuse_another_catenary(transport, count))
 
 
 def serve_pantograph(scenario: Scenario, settings: RunSettings, index: int, transport: NetworkTransport,
