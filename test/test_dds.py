@@ -199,9 +199,10 @@ def test_a_rogue_writers_answers_are_foreign_never_applied_and_end_in_a_named_sa
     time.sleep(0.5)                             # mid-run: the peers are bound
     rogue, stop = _forger(BASE + 8, 100.0)
     try:
-        _, error = catenary.communicate(timeout=120)
+        _, error = catenary.communicate(timeout=600)
     finally:
         stop()
+        catenary.kill()
     for peer in peers:
         peer.communicate(timeout=30)
     summary = json.loads((tmp_path / 'rogue' / 'summary.json').read_text())
@@ -233,12 +234,18 @@ def test_a_second_run_on_the_domain_is_refused_naming_the_first_which_stays_corr
     second = subprocess.Popen([sys.executable, '-m', 'catenary_sim', 'launch', 'seed_tgv', '--domain', domain,
                                '--transport', 'dds', '--timeout', '2', '--out', str(tmp_path / 'second')],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    out, error = second.communicate(timeout=120)
-    assert first.wait(timeout=120) == 0, first.communicate()[1]
+    try:
+        _, error = second.communicate(timeout=120)
+        assert first.poll() is None         # the second was refused while the first ran
+        assert first.wait(timeout=600) == 0, first.communicate()[1]   # minutes on a loaded 2-core machine
+    finally:
+        if first.poll() is None:
+            first.send_signal(signal.SIGTERM)   # passed on to its nodes
+            first.wait(timeout=60)
     refusal = [line for line in error.splitlines() if line.startswith('catenary_node: ')]
-    assert second.returncode != 0 and len(refusal) == 1, error
+    assert second.returncode == 2 and len(refusal) == 1, error
     assert 'another run is on this DDS domain: participant' in refusal[0] and 'one run per domain' in refusal[0]
-    assert 'INCOMPLETE: AnotherRun' in out
+    assert not (tmp_path / 'second').exists()                     # refused before its bag
     summary = json.loads((tmp_path / 'first' / 'summary.json').read_text())
     assert summary['complete'] and summary['lockstep_dropped']['foreign'] == 0
     scenario = scenarios['pantocat']

@@ -373,12 +373,15 @@ def launch(args: argparse.Namespace) -> int:
         processes = [start('catenary', *common, '--out', str(directory), *hil), *pantographs, *rigs]
         while processes[0].poll() is None:          # the catenary decides when the run is over
             time.sleep(0.1)
-        _wait_all(processes[1:], args.timeout + 5)
+        # exit 2: it refused to start (bad input, or another run on the domain): nothing for the others to serve
+        _wait_all(processes[1:], 0.0 if processes[0].returncode == 2 else args.timeout + 5)
     except KeyboardInterrupt:                       # a terminal's Ctrl-C reaches the nodes too; a SIGTERM
         _wait_all(started, GRACE)                   # was forwarded to them
         if not processes:
             return 130                              # stopped while the nodes were being started
     codes = [_exit_status(p.wait()) for p in processes]
+    if codes[0] == 2:
+        return 2
     summary_file = Path(directory) / 'summary.json'
     if summary_file.is_file():
         summary = json.loads(summary_file.read_text())

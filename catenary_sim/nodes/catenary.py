@@ -6,7 +6,7 @@ catenary over [t_k, t_{k+1}) with those forces held. A message for another step 
 (later), a second answer to the same step a duplicate: each is counted and dropped, never applied. Every
 message it sends or accepts goes to the recorder.
 
-Identity (docs/DESIGN.md §9): each pantograph index is bound to the participant whose answer was the first
+Identity (docs/DESIGN.md §7): each pantograph index is bound to the participant whose answer was the first
 applied; anything for that index from another participant is foreign, counted and never applied, and more
 than MAX_FOREIGN foreign messages stop the run with a safe hold naming the writer.
 

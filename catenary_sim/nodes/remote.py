@@ -2,7 +2,7 @@
 
 The lock-step protocol is the same as in one process (catenary_sim.nodes); what is added here is what a
 network needs: start only when every expected peer is matched, and bind each node to the peer it matched
-(docs/DESIGN.md §9: a catenary refuses to start where another run is); send the current step again to a peer that
+(docs/DESIGN.md §7: a catenary refuses to start where another run is); send the current step again to a peer that
 has not answered it after RESEND s (a late joiner or a lost sample: matching only says that *some* reader is
 there); and a watchdog on the peers: a peer silent for longer than ``timeout`` is a fault, reported with the
 peer and the step, after which the catenary side closes its recording (an incomplete summary says why).

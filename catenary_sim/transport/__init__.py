@@ -52,7 +52,7 @@ class Transport(Protocol):
     def subscribe_from(self, topic: str, msgtype: str, callback: SenderCallback, lossless: bool = False) -> None:
         """As ``subscribe``, calling ``callback(message, sender)``: ``sender`` names the participant that wrote
         the message (``participant_of`` its writer; IN_PROCESS for every message in one process), so that a
-        node hears only its own run's peers (docs/DESIGN.md §9). A writer that cannot be told apart from
+        node hears only its own run's peers (docs/DESIGN.md §7). A writer that cannot be told apart from
         another on the topic (rclpy: see transport.ros) is a sender no peer ever is."""
 
     def spin_once(self, timeout: float, max_messages: int) -> int:
