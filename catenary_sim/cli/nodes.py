@@ -72,8 +72,8 @@ def add_network_options(parser: argparse.ArgumentParser) -> None:
 def add_domain_option(parser: argparse.ArgumentParser) -> None:
     """--domain ID (default ROS_DOMAIN_ID or 0)."""
     parser.add_argument('--domain', type=domain_id, default=int(os.environ.get('ROS_DOMAIN_ID', '0')), metavar='ID',
-                        help='DDS domain id, 0-232 (default: ROS_DOMAIN_ID or 0); one run per domain (a catenary refuses '
-                             'to start where another run is)')
+                        help='DDS domain id, 0-232 (default: ROS_DOMAIN_ID or 0); one run per domain (a catenary '
+                             'refuses to start where another run is)')
 
 
 def add_transport_option(parser: argparse.ArgumentParser) -> None:

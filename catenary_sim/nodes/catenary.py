@@ -6,9 +6,10 @@ catenary over [t_k, t_{k+1}) with those forces held. A message for another step 
 (later), a second answer to the same step a duplicate: each is counted and dropped, never applied. Every
 message it sends or accepts goes to the recorder.
 
-Identity (docs/DESIGN.md §7): each pantograph index is bound to the participant whose answer was the first
-applied; anything for that index from another participant is foreign, counted and never applied, and more
-than MAX_FOREIGN foreign messages stop the run with a safe hold naming the writer.
+Identity (docs/DESIGN.md §7): each pantograph index is bound to one participant (``peers``: the one matched
+at the handshake, else the writer of the first applied answer); anything for that index from another
+participant is foreign, counted and never applied, and more than MAX_FOREIGN foreign messages stop the run
+with a safe hold naming the writer.
 
 Safety (docs/DESIGN.md §8): with the scenario's limits, every accepted contact force and the wire under every
 contact point are checked before they are used; a breach, a pantograph's request (its controller went
@@ -250,7 +251,8 @@ class CatenaryNode:
         self.finished = False
         self.counts = {'stale': 0, 'early': 0, 'duplicate': 0, 'foreign': 0}
         self.peers: list[str | None] = [None] * side.settings.pantographs
-        """The participant each pantograph index is bound to: the writer of its first applied answer."""
+        """The participant each pantograph index is bound to: set at the handshake (nodes.remote), else by
+        the first applied answer."""
         self.limits = side.model.scenario.safety if side.settings.safety_limits else None
         self.safe_hold: str | None = None
         """The reason of the safe hold that stopped the run, if one did."""
@@ -294,7 +296,7 @@ class CatenaryNode:
 
     def on_contact_force(self, index: int, message: Any, sender: str = IN_PROCESS) -> None:
         """A pantograph's answer, written by ``sender``: applied only if it answers the current step, once,
-        and comes from the participant index ``index`` is bound to (the first applied answer binds it)."""
+        and comes from the participant index ``index`` is bound to (``peers``)."""
         if self._foreign(index, sender, contact_force_topic(index)):
             return
         if self.finished or message.step < self.step:

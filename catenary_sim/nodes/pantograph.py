@@ -31,16 +31,17 @@ class Pantograph(Protocol):
 class PantographEndpoint:
     """What every pantograph node does on the catenary's side of the lock-step, in /pantograph_<index>:
     take each step's Uplift, answer it with one ContactForce (``_respond`` → ``_answer``), and stop on a
-    safe hold (``held``). It binds to the participant of the first uplift it takes (``catenary``): uplifts
-    and safe holds from any other are foreign, counted and never heeded; past MAX_FOREIGN it asks its
-    catenary for a safe hold naming the writer."""
+    safe hold (``held``). It is bound to one catenary participant (``catenary``: the one matched at the
+    handshake, else that of the first uplift it takes): uplifts and safe holds from any other are foreign,
+    counted and never heeded; past MAX_FOREIGN it asks its catenary for a safe hold naming the writer."""
 
     def __init__(self, index: int, transport: Transport):
         self.index = index
         self.expected_step = 0
         self.counts = {'stale': 0, 'early': 0, 'answered_again': 0, 'foreign': 0}
         self.catenary: str | None = None
-        """The participant of the catenary this pantograph is bound to, once it took a first uplift."""
+        """The participant of the catenary this pantograph is bound to (set at the handshake, nodes.remote,
+        else by the first uplift taken)."""
         self.held: str | None = None
         """The reason of the safe hold that ended the run, once one came."""
         self._last_answer: Any = None

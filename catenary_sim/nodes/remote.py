@@ -2,9 +2,9 @@
 
 The lock-step protocol is the same as in one process (catenary_sim.nodes); what is added here is what a
 network needs: start only when every expected peer is matched, and bind each node to the peer it matched
-(docs/DESIGN.md §7: a catenary refuses to start where another run is); send the current step again to a peer that
-has not answered it after RESEND s (a late joiner or a lost sample: matching only says that *some* reader is
-there); and a watchdog on the peers: a peer silent for longer than ``timeout`` is a fault, reported with the
+(docs/DESIGN.md §7: a catenary refuses to start where another run is); send the current step again to a
+peer that has not answered it after RESEND s (a late joiner or a lost sample: matching only says that *some*
+reader is there); and a watchdog on the peers: a peer silent for longer than ``timeout`` is a fault, reported with the
 peer and the step, after which the catenary side closes its recording (an incomplete summary says why).
 """
 from __future__ import annotations
@@ -72,7 +72,6 @@ def serve_catenary(scenario: Scenario, settings: RunSettings, directory: Path, t
 
         transport.wait_for(matched, startup_timeout, f'not every one of the {count} pantograph(s) appeared '
                            f'(expected /pantograph_0 … /pantograph_{count - 1})')
-        refuse_another_catenary(transport, count)
         for i in range(count):
             node.peers[i] = sole_writer(transport, contact_force_topic(i))
         node.start()

@@ -11,6 +11,7 @@ import importlib
 import importlib.resources
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -111,28 +112,26 @@ class RclpyTransport:
         return lambda message: publisher.publish(bytes(store.serialize_cdr(message, msgtype)))
 
     def subscribe(self, topic: str, msgtype: str, callback: Callback, lossless: bool = False) -> None:
-        store = m.typestore()
-
-        def deliver(raw: bytes) -> None:
-            self._delivered += 1
-            callback(store.deserialize_cdr(raw, msgtype))
-
-        self._subscriptions.append(self.node.create_subscription(
-            ros_class(msgtype), topic, deliver, self._lossless_qos if lossless else self._qos, raw=True))
+        self._subscribe(topic, msgtype, lambda message, subscription: callback(message), lossless)
 
     def subscribe_from(self, topic: str, msgtype: str, callback: SenderCallback, lossless: bool = False) -> None:
         """rclpy's MessageInfo carries no publisher GID (Jazzy: timestamps and sequence numbers only), so the
         sender is known from the graph: while exactly one writer is matched with the subscription (and the
         graph lists one), it is that writer's participant; with several, a message cannot be told apart and
         its sender is 'one of …' naming them, which no peer is (never applied). 60 µs a message."""
+        self._subscribe(topic, msgtype, lambda message, subscription: callback(
+            message, self._sender(subscription, topic)), lossless)
+
+    def _subscribe(self, topic: str, msgtype: str, deliver: Callable[[Any, Any], None], lossless: bool) -> None:
+        """A raw subscription calling ``deliver(message, subscription)`` with each message deserialised."""
         store = m.typestore()
 
-        def deliver(raw: bytes) -> None:
+        def take(raw: bytes) -> None:
             self._delivered += 1
-            callback(store.deserialize_cdr(raw, msgtype), self._sender(subscription, topic))
+            deliver(store.deserialize_cdr(raw, msgtype), subscription)
 
         subscription = self.node.create_subscription(
-            ros_class(msgtype), topic, deliver, self._lossless_qos if lossless else self._qos, raw=True)
+            ros_class(msgtype), topic, take, self._lossless_qos if lossless else self._qos, raw=True)
         self._subscriptions.append(subscription)
 
     def _sender(self, subscription: Any, topic: str) -> str:
