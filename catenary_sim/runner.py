@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import secrets
 import signal
 import sys
 import threading
@@ -25,8 +26,8 @@ from catenary_sim.model import build_model
 from catenary_sim.nodes.catenary import CatenaryNode, SafeHoldError
 from catenary_sim.nodes.pantograph import PantographNode
 from catenary_sim.nodes.relay import SERVICE_WAIT, RelayNode, RelaySettings, make_relay
-from catenary_sim.recording import (HIL_KEY, SCENARIO_KEY, SETTINGS_KEY, Recorder, RecordingError, SeriesCollector,
-                                    describe_error, open_recorder)
+from catenary_sim.recording import (HIL_KEY, RUN_ID_KEY, SCENARIO_KEY, SETTINGS_KEY, Recorder, RecordingError,
+                                    SeriesCollector, describe_error, open_recorder)
 from catenary_sim.nodes.rig import attach_emulated_rig
 from catenary_sim.rig import RigSettings
 from catenary_sim.simulation import CatenarySide, RunError, RunSettings, make_pantographs, require_valid_settings
@@ -63,20 +64,28 @@ def pantograph_statistics(collector: SeriesCollector, exchange_step: float, wind
     return result
 
 
+RUN_ID_BYTES = 8
+"""A run's id: this many random bytes (secrets), as hex, drawn when its catenary starts; in summary.json
+(``run_id``, with ``peers``: the participant each pantograph index was bound to) and in the bag's custom
+data (RUN_ID_KEY)."""
+
 Drive = Callable[[CatenaryNode, Transport, Progress | None], None]
 """drive(node, transport, progress): start the node and deliver messages until it is finished."""
 
 
 def record_run(scenario: Scenario, settings: RunSettings, directory: Path, transport: Transport, drive: Drive,
                progress: Progress | None = None, real_time: bool = False, extra: dict[str, Any] | None = None,
-               hil: dict[str, Any] | None = None, bag: bool = True) -> RunResult:
+               hil: dict[str, Any] | None = None, bag: bool = True, prepare: Callable[[], None] | None = None
+               ) -> RunResult:
     """The catenary side of a run on any transport: build it, let ``drive`` exchange every step, record
     everything into ``directory`` (must not exist; with ``bag`` False the messages are only counted) and
     write summary.json, also when interrupted, failed or
     stopped by a safe hold (then marked incomplete, with the reason; the failure, or SafeHoldError, is raised
     again after the bag is closed). Whatever stops a run early commands a safe hold first. ``extra``: entries
     the drive fills in (also when it fails) for the summary. ``hil``: the settings of a run relayed to
-    controllers (``hil_settings``), kept in the bag's custom data and in the summary like the run settings."""
+    controllers (``hil_settings``), kept in the bag's custom data and in the summary like the run settings.
+    ``prepare()`` is called once the model is built, before the node's endpoints and the bag are made (a
+    node's check that its DDS domain is free: an error there leaves nothing behind)."""
     directory = Path(directory)
     if directory.exists():
         raise FileExistsError(f'--out: {directory} exists; a run writes a new directory (remove it or choose '
@@ -84,9 +93,13 @@ def record_run(scenario: Scenario, settings: RunSettings, directory: Path, trans
     started = time.perf_counter()
     require_valid_settings(scenario, settings)
     side = CatenarySide(build_model(scenario, window_spans(scenario.line)), settings)
+    if prepare is not None:
+        prepare()
     # only the steps about the analysis window are kept: bounded memory on endless lines, the same statistics
     collector = SeriesCollector(kept_positions(scenario.line.analysis_window, settings.speed, settings.exchange_step))
-    custom = {SCENARIO_KEY: scenario.source_text, SETTINGS_KEY: json.dumps(dataclasses.asdict(settings))}
+    run_id = secrets.token_hex(RUN_ID_BYTES)
+    custom = {SCENARIO_KEY: scenario.source_text, SETTINGS_KEY: json.dumps(dataclasses.asdict(settings)),
+              RUN_ID_KEY: run_id}
     if hil is not None:
         custom[HIL_KEY] = json.dumps(hil)
     stopped: str | None = None
@@ -127,7 +140,7 @@ def record_run(scenario: Scenario, settings: RunSettings, directory: Path, trans
             stopped, failure = f'recording failed: {error}', error
         wall = time.perf_counter() - started
         summary = run_summary(scenario, settings, side, node, collector, wall, setup, recorder.count, stopped)
-        summary.update(extra or {})
+        summary.update(extra or {}, run_id=run_id, peers=list(node.peers))
         if hil is not None:
             summary['hil'] = hil
     try:

@@ -72,7 +72,8 @@ def add_network_options(parser: argparse.ArgumentParser) -> None:
 def add_domain_option(parser: argparse.ArgumentParser) -> None:
     """--domain ID (default ROS_DOMAIN_ID or 0)."""
     parser.add_argument('--domain', type=domain_id, default=int(os.environ.get('ROS_DOMAIN_ID', '0')), metavar='ID',
-                        help='DDS domain id, 0-232 (default: ROS_DOMAIN_ID or 0); one run per domain')
+                        help='DDS domain id, 0-232 (default: ROS_DOMAIN_ID or 0); one run per domain (a catenary '
+                             'refuses to start where another run is)')
 
 
 def add_transport_option(parser: argparse.ArgumentParser) -> None:
@@ -292,7 +293,8 @@ def pantograph_node_main(argv: Sequence[str] | None = None) -> int:
         if isinstance(node, RelayNode):
             print(f'pantograph_{args.index} (relay {args.relay}): {json.dumps(node.summary())}')
         else:
-            print(f'pantograph_{args.index}: answered {node.expected_step} steps; dropped {node.counts}')
+            print(f'pantograph_{args.index}: answered {node.expected_step} steps of catenary participant '
+                  f'{node.catenary}; dropped {node.counts}')
         if node.held is not None:
             print(f'pantograph_{args.index}: safe hold: {node.held}', file=sys.stderr)
             return SAFE_HOLD_EXIT
@@ -381,12 +383,15 @@ def launch(args: argparse.Namespace) -> int:
         processes = [start('catenary', *common, '--out', str(directory), *hil), *pantographs, *rigs]
         while processes[0].poll() is None:          # the catenary decides when the run is over
             time.sleep(0.1)
-        _wait_all(processes[1:], args.timeout + 5)
+        # exit 2: it refused to start (bad input, or another run on the domain): nothing for the others to serve
+        _wait_all(processes[1:], 0.0 if processes[0].returncode == 2 else args.timeout + 5)
     except KeyboardInterrupt:                       # a terminal's Ctrl-C reaches the nodes too; a SIGTERM
         _wait_all(started, GRACE)                   # was forwarded to them
         if not processes:
             return 130                              # stopped while the nodes were being started
     codes = [_exit_status(p.wait()) for p in processes]
+    if codes[0] == 2:
+        return 2
     summary_file = Path(directory) / 'summary.json'
     if summary_file.is_file():
         summary = json.loads(summary_file.read_text())

@@ -1,9 +1,10 @@
 """Nodes as separate processes: the catenary or one pantograph, on a transport between processes (DDS).
 
 The lock-step protocol is the same as in one process (catenary_sim.nodes); what is added here is what a
-network needs: start only when every expected peer is matched; send the current step again to a peer that
-has not answered it after RESEND s (a late joiner or a lost sample: matching only says that *some* reader is
-there); and a watchdog on the peers: a peer silent for longer than ``timeout`` is a fault, reported with the
+network needs: start only when every expected peer is matched, and bind each node to the peer it matched
+(docs/DESIGN.md §7: a catenary refuses to start where another run is); send the current step again to a
+peer that has not answered it after RESEND s (a late joiner or a lost sample: matching only says that *some*
+reader is there); and a watchdog on the peers: a peer silent for longer than ``timeout`` is a fault, reported with the
 peer and the step, after which the catenary side closes its recording (an incomplete summary says why).
 """
 from __future__ import annotations
@@ -15,11 +16,12 @@ from pathlib import Path
 from typing import Any
 
 from catenary_sim.config import Scenario
-from catenary_sim.nodes.catenary import CatenaryNode, SafeHoldError, contact_force_topic, uplift_topic
+from catenary_sim.nodes.catenary import CATENARY_TOPICS, CatenaryNode, SafeHoldError, contact_force_topic, \
+    uplift_topic
 from catenary_sim.nodes.pantograph import PantographEndpoint, PantographNode
 from catenary_sim.nodes.relay import SERVICE_WAIT, RelayNode, RelaySettings, make_relay
 from catenary_sim.runner import Progress, RunResult, record_run
-from catenary_sim.simulation import RunSettings, exchange_steps, make_pantographs, run_span
+from catenary_sim.simulation import RunError, RunSettings, exchange_steps, make_pantographs, run_span
 from catenary_sim.transport import NetworkTransport
 
 
@@ -29,6 +31,29 @@ RESEND = 0.25
 
 class PeerSilent(SafeHoldError):
     """A peer did not answer within the timeout."""
+
+
+class AnotherRun(RunError):
+    """Another run's catenary writes on this one's topics: the domain is taken."""
+
+
+def refuse_another_catenary(transport: NetworkTransport, pantographs: int) -> None:
+    """AnotherRun naming it if another participant writes any of the catenary's topics (each pantograph's
+    uplift, /catenary/*; /clock is left out: a ROS graph may have its own): one run per DDS domain."""
+    for topic in [uplift_topic(i) for i in range(pantographs)] + [t for t in CATENARY_TOPICS if t != '/clock']:
+        if writers := transport.writers(topic):
+            raise AnotherRun(f'another run is on this DDS domain: {", ".join(writers.values())} writes {topic}; '
+                             'one run per domain (stop it, or give this one another --domain)')
+
+
+def sole_writer(transport: NetworkTransport, topic: str) -> str | None:
+    """The participant that writes ``topic``, the peer bound at the handshake (None if the graph does not
+    list it yet: then the first applied message binds); AnotherRun naming them if several do."""
+    writers = transport.writers(topic)
+    if len(writers) > 1:
+        raise AnotherRun(f'{len(writers)} writers on {topic}: {", ".join(writers.values())}; another run or a '
+                         'rogue writer on this DDS domain')
+    return next(iter(writers), None)
 
 
 def serve_catenary(scenario: Scenario, settings: RunSettings, directory: Path, transport: NetworkTransport,
@@ -49,11 +74,14 @@ def serve_catenary(scenario: Scenario, settings: RunSettings, directory: Path, t
         transport.announce('catenary_node')
 
         def matched() -> bool:
+            refuse_another_catenary(transport, count)
             return all(transport.matched(uplift_topic(i)) for i in range(count)) and \
                 all(transport.readers_matched())
 
         transport.wait_for(matched, startup_timeout, f'not every one of the {count} pantograph(s) appeared '
                            f'(expected /pantograph_0 … /pantograph_{count - 1})')
+        for i in range(count):
+            node.peers[i] = sole_writer(transport, contact_force_topic(i))
         node.start()
         heard = resent = time.monotonic()
         while not node.finished:
@@ -74,7 +102,10 @@ def serve_catenary(scenario: Scenario, settings: RunSettings, directory: Path, t
                     on_fault(reason)
                 raise PeerSilent(reason)
 
-    return record_run(scenario, settings, directory, transport, drive, progress, real_time, hil=hil)
+    # before its endpoints exist (over rclpy a second writer on a topic makes every message on it foreign)
+    # and again until the pantographs are matched
+    return record_run(scenario, settings, directory, transport, drive, progress, real_time, hil=hil,
+                      prepare=lambda: refuse_another_catenary(transport, count))
 
 
 def serve_pantograph(scenario: Scenario, settings: RunSettings, index: int, transport: NetworkTransport,
@@ -98,6 +129,7 @@ def serve_pantograph(scenario: Scenario, settings: RunSettings, index: int, tran
         transport.wait_for(lambda: transport.matched(contact_force_topic(index)) > 0 and
                            all(transport.readers_matched()), startup_timeout,
                            f'the catenary node did not appear for /pantograph_{index}')
+        node.catenary = sole_writer(transport, uplift_topic(index))
         heard = time.monotonic()
         while node.expected_step < steps and node.held is None:
             if isinstance(node, RelayNode) and node.awaiting:
