@@ -3,7 +3,10 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import re
 import shutil
+import threading
+import time
 
 import pytest
 
@@ -123,3 +126,30 @@ def pytest_runtest_makereport(item, call):
         reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else report.longrepr
         report.outcome = 'failed'
         report.longrepr = f'skipped under --require-ros: {reason}'
+
+
+def timed_lines(stream) -> list[tuple[float, str]]:
+    """The lines of a process's output as they come, each with the time.monotonic() it was read (s), from a
+    reading thread; the list fills until the stream ends."""
+    lines: list[tuple[float, str]] = []
+
+    def read() -> None:
+        for line in stream:
+            lines.append((time.monotonic(), line.rstrip('\n')))
+
+    threading.Thread(target=read, daemon=True).start()
+    return lines
+
+
+PROGRESS = re.compile(r' step (\d+)/(\d+) ')
+"""A progress line of the catenary node (not a terminal: about every 10 %): the step and the run's steps."""
+DETECTION_SLACK = 1.5
+"""s a silent peer's detection may come after its timeout: the watchdog looks after each spin (at most 50 ms)
+and the process may wait for a core. Measured with a 2 s timeout and a load average of 8-10 on the 2-core
+machine (other checkouts' tests): 2.03-2.06 s after the kill over DDS, 2.07 s over rclpy."""
+TEARDOWN = {'dds': 8.0, 'ros': 20.0}
+"""s from the detection to the catenary process's exit: closing the bag (1.2-1.5 s with the 1 s flush of the
+hold), the summary, the transport, then the interpreter's exit (numba and the DDS library loaded; 1.5-2.7 s
+of it). Measured at that load: 2.7-3.0 s over DDS (3.2-4.8 s when the kill came at step 1), 2.8-3.1 s over
+rclpy; 0.7.0's CI had rclpy runs end 9.1 and 14.5 s after the kill with the other worker busy (7-12.5 s
+of teardown), hence the 20 s there."""

@@ -18,7 +18,7 @@ import zlib
 
 import numpy as np
 import pytest
-from conftest import dds_domain
+from conftest import DETECTION_SLACK, PROGRESS, TEARDOWN, dds_domain, timed_lines
 from udp_peers import StandInRig
 
 from catenary_sim import messages as m
@@ -388,8 +388,9 @@ def _free_udp_port() -> int:
 def _hil_processes(tmp_path, domain: int, interface: str, scenario: str, out: str, relay_flags: list[str] = (),
                    transport: str = 'dds', rig_late: float | None = None):
     """rig-emulator, pantograph_node --relay and catenary_node, as a HIL rig engineer starts them: the rig
-    first and ready, or ``rig_late`` s after the nodes. On a loaded machine (the suite's parallel workers) a
-    rig's start-up alone can take a second."""
+    first and ready, or ``rig_late`` s after the relay's first datagram reached its port (over UDP; a
+    loaded machine can take seconds to start the nodes, which timing from their start would take out of the
+    wait). On a loaded machine (the suite's parallel workers) a rig's start-up alone can take a second."""
     rig = f'127.0.0.1:{_free_udp_port()}'
     common = ['--scenario', scenario, '--domain', str(domain), '--transport', transport]
     environment = {**os.environ, 'PYTHONUNBUFFERED': '1'}
@@ -404,22 +405,28 @@ def _hil_processes(tmp_path, domain: int, interface: str, scenario: str, out: st
     nodes = {'pantograph': start('pantograph', *common, '--relay', interface, '--rig', rig, *relay_flags),
              'catenary': start('catenary', *common, '--out', str(tmp_path / out))}
     if rig_late is not None:
+        host, port = rig.split(':')
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as first:
+            first.bind((host, int(port)))
+            first.settimeout(120)
+            first.recvfrom(4096)                  # the relay's hello: it is waiting for its rig from now on
         time.sleep(rig_late)
         emulator = start('rig', *common, '--interface', interface, '--listen', rig)
     return {'rig': emulator, **nodes}
 
 
 def test_a_controller_that_answers_late_at_the_start_is_waited_for(tmp_path):
-    # the rig starts 6 s after the nodes, past their timeouts (5 s, the controller's 1 s; shorter ones fail
-    # under a loaded suite mid-run): its first answer may take the start-up timeout (it may still be starting
-    # or being discovered), the rest of the run is lock-stepped
+    # the rig starts 6 s after the relay first called it, past the nodes' timeouts (5 s, the controller's 1 s;
+    # shorter ones fail under a loaded suite mid-run): its first answer may take the start-up timeout (it may
+    # still be starting or being discovered), the rest of the run is lock-stepped
     processes = _hil_processes(tmp_path, dds_domain(11), 'udp', 'seed_tgv', 'late', rig_late=6.0)
     for name in ('catenary', 'pantograph', 'rig'):
         assert processes[name].wait(timeout=120) == 0, processes[name].communicate()
     assert json.loads((tmp_path / 'late' / 'summary.json').read_text())['complete']
     relay = json.loads(processes['pantograph'].communicate()[0].split('(relay udp): ', 1)[1].splitlines()[0])
-    # step 0's command sent again every 0.1 s while it waited: more than 10 times is longer than the 1 s
-    # controller timeout that holds a run later on (how many more depends on how long the nodes took to start)
+    # the hello sent again every 0.1 s while it waited: more than 10 times is longer than the 1 s controller
+    # timeout that holds a run later on (until 0.7.x the rig's delay ran from the nodes' start, and a loaded
+    # machine's slow start-up left 5 resends)
     assert relay['dropped']['commands_resent'] > 10
 
 
@@ -438,20 +445,28 @@ def test_relay_processes_reproduce_the_model_run_exactly(scenarios, tmp_path, in
 
 
 def test_a_killed_rig_stops_every_node_with_a_safe_hold(tmp_path):
-    # PantoCat runs for several seconds: the rig is killed 1 s after the bag opens, in the middle of the run
+    # PantoCat runs for several seconds: the rig is killed once the catenary reports 10 % of the run (until
+    # 0.7.x, 1 s after the bag opened: step 1 on a loaded machine). The relay's detection is timed by its line
+    # when it asks for the hold, the catenary's teardown after that apart (until 0.7.x the catenary's exit was
+    # timed against 0.5 + 3 s, which 3.9 s missed at a load average of 10); bounds as for a silent pantograph
     processes = _hil_processes(tmp_path, dds_domain(12), 'udp', 'pantocat', 'killed', ['--controller-timeout', '0.5'])
-    deadline = time.monotonic() + 60
-    while not (tmp_path / 'killed').exists() and time.monotonic() < deadline:
-        time.sleep(0.05)
-    time.sleep(1.0)
+    progress, relay = timed_lines(processes['catenary'].stderr), timed_lines(processes['pantograph'].stderr)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not any(
+            (done := PROGRESS.search(line)) and 10 * int(done[1]) >= int(done[2]) for _, line in progress):
+        time.sleep(0.02)
     assert all(p.poll() is None for p in processes.values())
     processes['rig'].send_signal(signal.SIGKILL)
     killed_at = time.monotonic()
-    _, error = processes['catenary'].communicate(timeout=60)
-    assert time.monotonic() - killed_at < 0.5 + 3       # the controller timeout, plus the bag's closing
-    assert processes['catenary'].returncode == 3, error
-    assert 'safe hold: pantograph_0: controller silent for 0.5 s at step' in error
+    assert processes['catenary'].wait(timeout=60) == 3
+    exited = time.monotonic()
     assert processes['pantograph'].wait(timeout=30) == 3
+    time.sleep(0.1)                                             # the readers take the last lines
+    detected = [at for at, line in relay if 'safe hold: controller silent for 0.5 s at step' in line]
+    assert detected, relay
+    assert detected[0] - killed_at < 0.5 + DETECTION_SLACK, (detected[0] - killed_at, exited - detected[0])
+    assert exited - detected[0] < TEARDOWN['dds'], (detected[0] - killed_at, exited - detected[0])
+    assert any('safe hold: pantograph_0: controller silent for 0.5 s at step' in line for _, line in progress)
     summary = json.loads((tmp_path / 'killed' / 'summary.json').read_text())
     assert not summary['complete'] and 'controller silent' in summary['safe_hold']
     assert len(_bag_series(tmp_path / 'killed').force) == summary['stopped_at_step']
