@@ -230,7 +230,7 @@ def _forger(domain: int, forged: float):
 
 def test_a_rogue_writers_answers_are_foreign_never_applied_and_end_in_a_named_safe_hold(scenarios, tmp_path):
     # A participant that joins a running run (PantoCat, several seconds) and answers every uplift of
-    # pantograph 0 for the current step with a plausible 100 N (before 0.7.x: 1 388 forces changed, the run
+    # pantograph 0 for the current step with a plausible 100 N (before 0.8.0: 1 388 forces changed, the run
     # "complete"). Its answers are foreign: counted, none applied (every recorded force is the run alone's,
     # bit for bit), and past MAX_FOREIGN the run ends in a safe hold naming the rogue's participant.
     from catenary_sim.nodes.catenary import MAX_FOREIGN
@@ -262,7 +262,7 @@ def test_a_rogue_writers_answers_are_foreign_never_applied_and_end_in_a_named_sa
 
 
 def test_a_second_run_on_the_domain_is_refused_naming_the_first_which_stays_correct(scenarios, tmp_path):
-    # `catenary-sim launch` twice on one domain (before 0.7.x: the second's pantograph could answer the
+    # `catenary-sim launch` twice on one domain (before 0.8.0: the second's pantograph could answer the
     # first's catenary, whose forces were then wrong although "complete", and the second stopped with a
     # misleading "silent at step 0"). The second catenary finds the first's writers and refuses in a line
     # naming it (exit 2); the first completes with the forces of the run alone.

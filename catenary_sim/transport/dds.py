@@ -198,12 +198,16 @@ class DdsTransport:
 
     def _sender(self, reader: DataReader, handle: int) -> str:
         """The participant of the writer with publication handle ``handle`` (a writer already gone, whose
-        data was still queued: a name no peer has)."""
+        data was still queued, or one whose matching is not complete yet: a name no peer has). Cyclone
+        answers such a handle with an error or with no data (seen under load with a player that had ended)."""
         if handle not in self._senders:
             try:
-                self._senders[handle] = str(reader.get_matched_publication_data(handle).participant_key)
+                publication = reader.get_matched_publication_data(handle)
             except DDSException:
+                publication = None
+            if publication is None:
                 return f'unmatched writer {handle:#x}'
+            self._senders[handle] = str(publication.participant_key)
         return self._senders[handle]
 
     def writers(self, topic: str) -> dict[str, str]:
