@@ -135,14 +135,6 @@ class LoopTiming:
                 **self.latencies.percentiles_ms('latency'), **self.compute.percentiles_ms('compute')}
 
 
-def percentiles_ms(durations: list[float], name: str) -> dict[str, float]:
-    """``<name>_p50_ms``, ``_p99_ms``, ``_p999_ms`` (99.9 %) and ``_max_ms`` of durations in s (all 0
-    without any)."""
-    values = np.array(durations) * 1e3 if durations else np.zeros(1)
-    return {f'{name}_p50_ms': float(np.percentile(values, 50)), f'{name}_p99_ms': float(np.percentile(values, 99)),
-            f'{name}_p999_ms': float(np.percentile(values, 99.9)), f'{name}_max_ms': float(values.max())}
-
-
 def uplift_topic(index: int) -> str:
     return f'/pantograph_{index}/uplift'
 

@@ -28,7 +28,8 @@ from catenary_sim.hil.compensation import DelayCompensator
 from catenary_sim.dynamics import exchange_step_ns
 from catenary_sim.hil.links import DEFAULT_RIG_PORT, LOOPBACK, MeasurementCallback, TopicControllerLink, \
     UdpControllerLink, controller_topics
-from catenary_sim.nodes.catenary import SafeHoldError, contact_force_topic, percentiles_ms, uplift_topic
+from catenary_sim.histogram import DurationHistogram
+from catenary_sim.nodes.catenary import SafeHoldError, contact_force_topic, uplift_topic
 from catenary_sim.nodes.pantograph import PantographEndpoint
 from catenary_sim.pantograph import ContactState
 from catenary_sim.simulation import RunError
@@ -79,8 +80,8 @@ class RelayNode(PantographEndpoint):
         self.limits = limits
         self.counts.update({'awaiting_controller': 0, 'stale_measurement': 0, 'early_measurement': 0,
                             'duplicate_measurement': 0, 'negative_force': 0, 'commands_resent': 0})
-        self.latencies: list[float] = []
-        """s from sending each command to its measurement."""
+        self.latencies = DurationHistogram()
+        """s from sending each command to its measurement (bounded memory: an endless HIL session)."""
         self._pending: Any = None
         self._sent = self._resent = 0.0
         self._command: tuple[int, int, float, float] | None = None
@@ -122,7 +123,7 @@ class RelayNode(PantographEndpoint):
                 'stale' if step < current else 'early'
             self.counts[f'{kind}_measurement'] += 1
             return
-        self.latencies.append(time.perf_counter() - self._sent)
+        self.latencies.add(time.perf_counter() - self._sent)
         self._pending = None
         force = measurement.force
         if self.compensator is not None:
@@ -146,7 +147,7 @@ class RelayNode(PantographEndpoint):
             self._resent = now
             self.counts['commands_resent'] += 1
             self.link.send_command(*self._command)
-        allowed = self.timeout if self.latencies else self.first_answer_timeout
+        allowed = self.timeout if self.latencies.count else self.first_answer_timeout
         if now - self._sent > allowed:
             reason = (f'controller silent for {allowed:g} s at step {self._pending.step} '
                       f'(t = {m.time_ns(self._pending.header.stamp) * 1e-9:.3f} s){self.link.silence_note}')
@@ -170,7 +171,7 @@ class RelayNode(PantographEndpoint):
     def summary(self) -> dict[str, Any]:
         """Counts and the round-trip latency percentiles (ms)."""
         return {'answered': self.expected_step, 'dropped': dict(self.counts), 'link_rejected': dict(self.link.counts),
-                **percentiles_ms(self.latencies, 'round_trip')}
+                **self.latencies.percentiles_ms('round_trip')}
 
     def close(self, complete: bool, error: BaseException | None = None, what: str = 'run') -> None:
         """End the relay: hold the controller, told why (unless a hold already went), and close the link.
