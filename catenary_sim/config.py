@@ -20,6 +20,11 @@ import yaml
 from catenary_sim.input_limits import MAX_SOURCE_CHARACTERS, InputLimitError, cut, load_yaml, read_text, shown
 from catenary_sim.units import SI_UNIT, UnitError, to_si
 
+WIRE_ELEMENT_DOFS = {'beam': 2, 'string': 1}
+"""The wire elements a scenario's ``model.wire_element`` names, and their DOFs per node (catenary_sim.elements
+builds them). Here, so that reading a scenario needs neither the elements nor numba's kernels: ``ros2
+launch`` reads one under the system's Python, which has numpy and yaml but not numba."""
+
 DEFAULT_SCENARIO = 'pantocat'
 """The scenario a command runs when it is given none."""
 ANCHORS = ('pinned', 'clamped')
@@ -427,7 +432,7 @@ def _read_discretisation(top: _Section) -> Discretisation | None:
     s = top.section('model')
     if s is None:
         return None
-    values = (s.choice('wire_element', ('beam', 'string')),
+    values = (s.choice('wire_element', tuple(WIRE_ELEMENT_DOFS)),
               s.quantity('element_length', 'length'),
               s.choice('mass_matrix', ('lumped', 'consistent'), default='lumped'),
               s.quantity('rotary_inertia_scale', 'factor', minimum=1.0, allow_minimum=True, default=1.0))
@@ -620,12 +625,10 @@ def model_dofs(line: Line, discretisation: Discretisation, droppers: Droppers, s
     """The DOFs (both wires, before constraints) of a model of ``spans`` spans, counted as
     catenary_sim.mesh.build_mesh places its nodes, in floating point so that absurd inputs give a large
     number rather than an overflow or an allocation."""
-    from catenary_sim.elements import ELEMENTS
-
     key_points = (0.0, *droppers.positions_in_span, line.span_length)
     elements_per_span = sum(_elements_between(a, b, discretisation.element_length)
                             for a, b in zip(key_points[:-1], key_points[1:]))
-    return 2.0 * ELEMENTS[discretisation.wire_element].dofs_per_node * (spans * elements_per_span + 1)
+    return 2.0 * WIRE_ELEMENT_DOFS[discretisation.wire_element] * (spans * elements_per_span + 1)
 
 
 def _elements_between(a: float, b: float, element_length: float) -> float:

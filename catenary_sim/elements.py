@@ -13,6 +13,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from catenary_sim.config import WIRE_ELEMENT_DOFS
 from catenary_sim.kernels import BEAM, STRING, element_functions
 
 Array = NDArray[np.float64]
@@ -49,7 +50,7 @@ class StringElement:
     One DOF per node (vertical displacement, m). Bending stiffness is ignored.
     """
 
-    dofs_per_node = 1
+    dofs_per_node = WIRE_ELEMENT_DOFS['string']
 
     def stiffness(self, tension: float, bending_stiffness: float, length: Array) -> Array:
         unit = np.array([[1.0, -1.0], [-1.0, 1.0]])
@@ -73,7 +74,7 @@ class BeamElement:
     rotations ρl³/78), which keeps rotational inertia for explicit time stepping.
     """
 
-    dofs_per_node = 2
+    dofs_per_node = WIRE_ELEMENT_DOFS['beam']
 
     def stiffness(self, tension: float, bending_stiffness: float, length: Array) -> Array:
         l = length[:, None, None]

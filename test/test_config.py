@@ -181,3 +181,16 @@ def test_the_train_start_is_read_in_si():
     assert parse_scenario(yaml.safe_dump(data)).train.start == pytest.approx(30.0, rel=1e-12)
     data['train']['start'] = '-5 m'
     assert _errors(data) == ["train.start: got '-5 m'; a length must be ≥ 0 m"]
+
+
+def test_reading_a_scenario_needs_neither_numba_nor_scipy():
+    # `ros2 launch` reads the scenario (its pantograph count) under the system's Python, which has numpy and
+    # yaml but not numba or scipy: 0.8.0's size check imported the elements and with them numba's kernels,
+    # and every launch without pantographs:= failed with "No module named 'numba'".
+    import subprocess
+    import sys
+    probe = ("import sys\nfrom catenary_sim.config import load_scenario\n"
+             "for name in ('seed_tgv', 'pantocat', 'en50318_2002_like'):\n    load_scenario(name)\n"
+             "print(sorted({m.split('.')[0] for m in sys.modules} & {'numba', 'scipy'}))")
+    loaded = subprocess.run([sys.executable, '-c', probe], capture_output=True, text=True, check=True).stdout
+    assert loaded.strip() == '[]'
