@@ -15,6 +15,7 @@ import pytest
 from conftest import DETECTION_SLACK, PROGRESS, TEARDOWN, dds_domain, timed_lines
 
 from catenary_sim import messages as m
+from catenary_sim.cli import main
 from catenary_sim.recording import read_bag
 from catenary_sim.runner import run_in_process
 from catenary_sim.simulation import RunSettings
@@ -111,14 +112,17 @@ def test_messages_cross_between_participants_on_loopback():
 
 
 def _launch(tmp_path, domain: int, arguments: list[str], out: str, transport: str = 'dds',
-            scenario: str = 'seed_tgv'):
+            scenario: str = 'seed_tgv', catenary_arguments: tuple[str, ...] = ()):
+    """The catenary node and its pantograph nodes as processes; ``catenary_arguments`` go to the catenary
+    alone (--real-time)."""
     common = ['--scenario', scenario, '--domain', str(domain), '--transport', transport, *arguments]
     pantographs = int(arguments[arguments.index('--pantographs') + 1]) if '--pantographs' in arguments else 1
     environment = {**os.environ, 'PYTHONUNBUFFERED': '1'}
     peers = [subprocess.Popen(NODES + ['pantograph', *common, '--index', str(i)], env=environment,
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
              for i in range(pantographs)]
-    catenary = subprocess.Popen(NODES + ['catenary', *common, '--out', str(tmp_path / out)], env=environment,
+    catenary = subprocess.Popen(NODES + ['catenary', *common, *catenary_arguments, '--out', str(tmp_path / out)],
+                                env=environment,
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     return catenary, peers
 
@@ -202,6 +206,21 @@ def test_nodes_announce_themselves_for_ros_tools():
     assert bytes(info.gid.data) == node.participant.guid.bytes
 
 
+PACED_SCENARIO = 'en50318_2002_like'
+PACED_LINE = ['--spans', 'endless', '--duration', '20']
+"""The identity tests' run: paced (--real-time) on the endless line, it lasts 20 s of wall-clock time on any
+machine, long enough for a rogue or a second run to join it (PantoCat's whole line did that too, in minutes
+under load), and its forces are those of the same run in one process, bit for bit."""
+
+
+def _run_alone(out, duration: float | None = None) -> dict:
+    """The identity tests' run in one process (`catenary-sim run`), unpaced (pacing does not change a force),
+    or its first ``duration`` s (the same forces up to there); its summary."""
+    line = PACED_LINE if duration is None else PACED_LINE[:-1] + [repr(duration)]
+    assert main(['run', PACED_SCENARIO, *line, '--out', str(out)]) == 0
+    return json.loads((out / 'summary.json').read_text())
+
+
 def _forger(domain: int, forged: float):
     """A rogue participant that answers every uplift of pantograph 0 at once with ``forged`` N for the same
     (current) step, racing the real pantograph; returns its participant's GUID and a stop() that ends it."""
@@ -228,13 +247,14 @@ def _forger(domain: int, forged: float):
     return str(rogue.participant.guid), stop
 
 
-def test_a_rogue_writers_answers_are_foreign_never_applied_and_end_in_a_named_safe_hold(scenarios, tmp_path):
-    # A participant that joins a running run (PantoCat, several seconds) and answers every uplift of
-    # pantograph 0 for the current step with a plausible 100 N (before 0.8.0: 1 388 forces changed, the run
-    # "complete"). Its answers are foreign: counted, none applied (every recorded force is the run alone's,
-    # bit for bit), and past MAX_FOREIGN the run ends in a safe hold naming the rogue's participant.
+def test_a_rogue_writers_answers_are_foreign_never_applied_and_end_in_a_named_safe_hold(tmp_path):
+    # A participant that joins a running run and answers every uplift of pantograph 0 for the current step
+    # with a plausible 100 N (before 0.8.0: 1 388 forces changed, the run "complete"). Its answers are
+    # foreign: counted, none applied (every recorded force is the run alone's, bit for bit), and past
+    # MAX_FOREIGN the run ends in a safe hold naming the rogue's participant.
     from catenary_sim.nodes.catenary import MAX_FOREIGN
-    catenary, peers = _launch(tmp_path, BASE + 8, [], 'rogue', scenario='pantocat')
+    catenary, peers = _launch(tmp_path, BASE + 8, PACED_LINE, 'rogue', scenario=PACED_SCENARIO,
+                              catenary_arguments=('--real-time',))
     deadline = time.monotonic() + 60
     while not (tmp_path / 'rogue').exists() and time.monotonic() < deadline:
         time.sleep(0.05)
@@ -252,23 +272,22 @@ def test_a_rogue_writers_answers_are_foreign_never_applied_and_end_in_a_named_sa
     assert f'{MAX_FOREIGN + 1} foreign messages' in summary['safe_hold']
     assert f'from {rogue}' in summary['safe_hold'] and rogue in error
     assert summary['lockstep_dropped']['foreign'] == MAX_FOREIGN + 1
-    scenario = scenarios['pantocat']
-    reference = run_in_process(scenario, RunSettings.from_scenario(scenario), tmp_path / 'alone')
     attacked, _ = read_bag(tmp_path / 'rogue')
-    alone, _ = read_bag(reference.directory)
     applied = attacked.series(0, 1e-3).force
     assert len(applied) == summary['stopped_at_step'] > 0
+    _run_alone(tmp_path / 'alone', duration=(len(applied) + 10) * 1e-3)
+    alone, _ = read_bag(tmp_path / 'alone')
     assert np.array_equal(applied, alone.series(0, 1e-3).force[:len(applied)])   # forged forces applied: 0
 
 
-def test_a_second_run_on_the_domain_is_refused_naming_the_first_which_stays_correct(scenarios, tmp_path):
+def test_a_second_run_on_the_domain_is_refused_naming_the_first_which_stays_correct(tmp_path):
     # `catenary-sim launch` twice on one domain (before 0.8.0: the second's pantograph could answer the
     # first's catenary, whose forces were then wrong although "complete", and the second stopped with a
     # misleading "silent at step 0"). The second catenary finds the first's writers and refuses in a line
     # naming it (exit 2); the first completes with the forces of the run alone.
     domain = str(BASE + 12)
-    first = subprocess.Popen([sys.executable, '-m', 'catenary_sim', 'launch', 'pantocat', '--domain', domain,
-                              '--transport', 'dds', '--out', str(tmp_path / 'first')],
+    first = subprocess.Popen([sys.executable, '-m', 'catenary_sim', 'launch', PACED_SCENARIO, *PACED_LINE,
+                              '--real-time', '--domain', domain, '--transport', 'dds', '--out', str(tmp_path / 'first')],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
     while not (tmp_path / 'first').exists() and time.monotonic() < deadline:
@@ -279,7 +298,7 @@ def test_a_second_run_on_the_domain_is_refused_naming_the_first_which_stays_corr
     try:
         _, error = second.communicate(timeout=120)
         assert first.poll() is None         # the second was refused while the first ran
-        assert first.wait(timeout=600) == 0, first.communicate()[1]   # minutes on a loaded 2-core machine
+        assert first.wait(timeout=300) == 0, first.communicate()[1]   # paced: 20 s, more on a loaded machine
     finally:
         if first.poll() is None:
             first.send_signal(signal.SIGTERM)   # passed on to its nodes
@@ -290,11 +309,9 @@ def test_a_second_run_on_the_domain_is_refused_naming_the_first_which_stays_corr
     assert not (tmp_path / 'second').exists()                     # refused before its bag
     summary = json.loads((tmp_path / 'first' / 'summary.json').read_text())
     assert summary['complete'] and summary['lockstep_dropped']['foreign'] == 0
-    scenario = scenarios['pantocat']
-    reference = run_in_process(scenario, RunSettings.from_scenario(scenario), tmp_path / 'alone')
-    assert summary['pantographs'] == reference.summary['pantographs']
+    assert summary['pantographs'] == _run_alone(tmp_path / 'alone')['pantographs']
     run, _ = read_bag(tmp_path / 'first')
-    alone, _ = read_bag(reference.directory)
+    alone, _ = read_bag(tmp_path / 'alone')
     assert np.array_equal(run.series(0, 1e-3).force, alone.series(0, 1e-3).force)
 
 
