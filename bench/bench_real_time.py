@@ -8,7 +8,9 @@ endless line (``--spans endless``) with a window of ``--window`` spans, recordin
     (``catenary-sim run --relay udp`` and ``catenary-sim rig-emulator``).
 For each: deadline misses (count and share of the steps), the loop latency (uplift out → every answer in)
 p50 / p99 / p99.9 / max and the catenary's own compute per step p50 / p99 / max, from summary.json. Then (a) at
-2, 4 and 5 kHz (exchange steps of 0.5, 0.25, 0.2 ms). Nothing else should run on the machine.
+2, 4 and 5 kHz (exchange steps of 0.5, 0.25, 0.2 ms). First, as a baseline of the machine itself, (0): the
+runs' pacing (LoopTiming) with no work at all for as long, its misses and how late it wakes for a step. Nothing
+else should run on the machine.
 
     python bench/bench_real_time.py [--scenario en50318_2002_like] [--window 6] [--duration 60]
 """
@@ -18,7 +20,11 @@ import argparse
 import json
 import subprocess
 import tempfile
+import time
 from pathlib import Path
+
+from catenary_sim.histogram import DurationHistogram
+from catenary_sim.nodes.catenary import LoopTiming
 
 from bench_relay import CLI, free_port, start_rig      # the rig-emulator process, as the relay benchmark starts it
 
@@ -39,6 +45,25 @@ def relayed_run(scenario: str, options: list[str]) -> dict:
         return paced_run(CLI + ['run', '--scenario', scenario, '--relay', 'udp', '--rig', f'127.0.0.1:{port}'], options)
     finally:
         rig.wait(timeout=30)
+
+
+def empty_loop(duration: float, period: float = 1e-3) -> str:
+    """(0): the pacing alone for ``duration`` s: a table row with its misses and its wake-up lateness (how long
+    after a step is due the loop gets to run it) p50 / p99 / p99.9 / max, in the latency column."""
+    timing, lateness = LoopTiming(period, pace=True), DurationHistogram()
+    steps = round(duration / period)
+    timing.start()
+    try:
+        timing.wait_for(0)
+        timing.finished(0)
+        for step in range(1, steps):
+            timing.wait_for(step)
+            lateness.add(max(time.perf_counter() - timing.due(step), 1e-9))
+            timing.finished(step)
+    finally:
+        timing.stop()
+    late = ' / '.join(f'{lateness.percentile(q) * 1e3:.3f}' for q in (50, 99, 99.9)) + f' / {lateness.max * 1e3:.3f}'
+    return f'| (0) the pacing alone, no work, 1 kHz | {steps - 1} | {timing.misses} ({timing.misses / (steps - 1):.2%}) | {late} (wake-up lateness) | |'
 
 
 def row(label: str, summary: dict) -> str:
@@ -62,6 +87,7 @@ def main() -> None:
     print('| set-up | steps | deadline misses | loop latency p50 / p99 / p99.9 / max [ms] | '
           'catenary compute p50 / p99 / max [ms] |')
     print('|---|---|---|---|---|')
+    print(empty_loop(args.duration), flush=True)
     print(row('(a) one process, 1 kHz', paced_run(CLI + ['run', '--scenario', args.scenario], line)), flush=True)
     print(row('(b) two processes over DDS, 1 kHz',
               paced_run(CLI + ['launch', '--scenario', args.scenario, '--domain', str(args.domain)], line)), flush=True)

@@ -689,7 +689,7 @@ def with_values(scenario: Scenario, values: dict[str, Any], label: str = 'change
     its text is rewritten, so a recording of it reproduces it. A path into a value that is not a mapping, or
     an index past a list's end, is a ConfigError naming the path."""
     data = load_yaml(scenario.source_text)
-    source = f'{cut(scenario.name)} ({label})'
+    source = f'{cut(scenario.name)} ({cut(label)})'      # an override's value may be 400 digits long
     for path, value in values.items():
         *sections, key = path.split('.')
         node = data

@@ -166,6 +166,15 @@ def test_command_line_overrides_are_refused_in_a_line_before_the_run(options, ex
     assert time.perf_counter() - started < 60 and not (tmp_path / 'run').exists()   # before: hours, or GBs
 
 
+def test_an_overrides_long_value_is_cut_in_the_errors_header(tmp_path, capsys):
+    # the campaign of 0.8.0's final code: --window-spans of 400 digits was refused, but its header line
+    # ("1 error in pantocat (line.window_spans 999…)") echoed all of them
+    code = cli_status(['run', '--scenario', 'seed_tgv', '--out', str(tmp_path / 'run'), '--window-spans', '9' * 400])
+    error = capsys.readouterr().err
+    assert code == 2 and 'MAX_NUMBER_CHARACTERS' in error
+    assert max(len(line) for line in error.splitlines()) < 200, error
+
+
 def test_statics_of_an_endless_line_is_refused_in_a_line(tmp_path, capsys):
     # build_model raised a ValueError, which the command line printed as a traceback
     path = tmp_path / 'endless.yaml'

@@ -97,10 +97,14 @@ class LoopTiming:
         if enabled:
             gc.enable()
 
+    def due(self, step: int) -> float:
+        """When step ``step`` is due (time.perf_counter's s)."""
+        return self._origin + step * self.period
+
     def wait_for(self, step: int) -> None:
         """Called when step ``step`` is about to be published: when pacing, wait until it is due."""
         if self.pace:
-            due = self._origin + step * self.period
+            due = self.due(step)
             while (left := due - time.perf_counter()) > 0:
                 if left > self.SPIN:
                     time.sleep(left - self.SPIN)
@@ -120,7 +124,7 @@ class LoopTiming:
         now = time.perf_counter()
         if step == 0:
             self._origin = now - self.period      # step 1 is due now
-        elif self.pace and now > self._origin + (step + 1) * self.period:
+        elif self.pace and now > self.due(step + 1):
             self.misses += 1
             if self.max_misses is not None and self.misses > self.max_misses:
                 return (f'{self.misses} deadline misses by step {step}, more than the --max-misses '
