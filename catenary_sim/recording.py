@@ -8,9 +8,17 @@ metadata record), so a bag alone reproduces its run.
 from __future__ import annotations
 
 import contextlib
+import fcntl
+import json
 import math
+import os
+import pickle
 import queue
 import re
+import select
+import struct
+import subprocess
+import sys
 import threading
 from collections import defaultdict
 from pathlib import Path
@@ -145,18 +153,21 @@ class SeriesCollector:
         return positions, uplift
 
 
-class BagRecorder:
-    """Writes messages to a rosbag2 MCAP directory from a background thread, so the loop never waits on I/O.
+class BagFile:
+    """A rosbag2 MCAP directory being written, message by message as CDR bytes; the part of the recorders
+    that touches the file, shared by the writer thread (BagRecorder) and the writer process
+    (ProcessBagRecorder, catenary_sim.bag_writer).
 
-    ``close`` (also on error or interrupt, via the context manager) drains the queue and finalises the
-    bag: it is always left closed and readable. If writing fails (a full disk), the writer stops there, the
-    loop hears of it once (a RecordingError at its next ``write``; what it writes after that is dropped) and
-    ``close`` makes the part written readable (``repair``) and raises a RecordingError saying what it holds.
+    ``close`` finalises it (metadata.yaml, MCAP summary and footer). If a write failed (a full disk; the
+    error is kept in ``error``, in a line in ``problem``) or finalising fails, ``close`` makes the part written
+    readable (``repair``) and raises a RecordingError saying what the bag holds.
     """
 
     def __init__(self, directory: Path, custom_data: dict[str, str]):
+        """Create the directory and open its file; RecordingError if there is no room even for that."""
         self.directory = Path(directory)
         self._custom_data = dict(custom_data)
+        self._store = m.typestore()
         self._writer = Writer(self.directory, version=9, storage_plugin=StoragePlugin.MCAP)
         for key, value in custom_data.items():
             self._writer.set_custom_data(key, value)
@@ -165,9 +176,69 @@ class BagRecorder:
         except OSError as error:                  # no room even for the directory or the file's header
             raise RecordingError(f'{self.directory}: {describe_error(error)}') from None
         self._connections: dict[str, Any] = {}
+        self.error: BaseException | None = None
+
+    @property
+    def file(self) -> Path:
+        return self.directory / f'{self.directory.name}.mcap'
+
+    @property
+    def problem(self) -> str:
+        """The failed write, in a line naming the file (empty while none failed)."""
+        return '' if self.error is None else f'{self.file}: {describe_error(self.error)}'
+
+    def write(self, topic: str, msgtype: str, stamp_ns: int, data: bytes) -> bool:
+        """Write one message (CDR bytes); False, with ``error`` set, if the storage failed (then nothing
+        more is written: the file may have stopped part-way through a record)."""
+        if self.error is not None:
+            return False
+        try:
+            connection = self._connections.get(topic)
+            if connection is None:
+                connection = self._writer.add_connection(topic, msgtype, typestore=self._store)
+                self._connections[topic] = connection
+            self._writer.write(connection, stamp_ns, data)
+            return True
+        except BaseException as error:
+            self.error = error
+            return False
+
+    def close(self) -> None:
+        """Finalise the bag; after a failure, the part written made readable (``repair``) and a
+        RecordingError in a line naming the file, the cause and what the bag holds."""
+        if self.error is None:
+            try:
+                self._writer.close()
+                return
+            except OSError as error:              # the disk filled up while finalising
+                self.error = error
+        with contextlib.suppress(OSError):        # its buffer cannot be flushed either
+            self._writer.abort()
+        cause = self.problem
+        try:
+            held = repair(self.directory, self._custom_data)
+        except (OSError, RepairError) as problem:
+            raise RecordingError(f'{cause}; the bag could not be closed ({describe_error(problem)}): '
+                                 f'catenary-sim repair {self.directory} once there is room') from None
+        raise RecordingError(f'{cause}; the bag is closed with what was written: {held}') from None
+
+
+class BagRecorder:
+    """Writes messages to a rosbag2 MCAP directory from a background thread, so the loop never waits on I/O.
+
+    The thread serialises and writes under the loop's interpreter lock: in a loop paced to the wall clock
+    that costs deadlines (ProcessBagRecorder does not). ``close`` (also on error or interrupt, via the
+    context manager) drains the queue and finalises the bag: it is always left closed and readable. If
+    writing fails (a full disk), the writer stops there, the loop hears of it once (a RecordingError at its
+    next ``write``; what it writes after that is dropped) and ``close`` makes the part written readable
+    (``repair``) and raises a RecordingError saying what it holds (BagFile).
+    """
+
+    def __init__(self, directory: Path, custom_data: dict[str, str]):
+        self.directory = Path(directory)
+        self._bag = BagFile(self.directory, custom_data)
         self._batch: list[tuple[str, str, Any, int]] = []
         self._queue: queue.Queue[list[tuple[str, str, Any, int]] | None] = queue.Queue()
-        self._error: BaseException | None = None
         self._reported = False
         self._closed = False
         self.count = 0
@@ -178,10 +249,10 @@ class BagRecorder:
         """Queue one message for writing (returns at once; handed to the writer thread in batches, since
         waking it per message costs the loop more than the writing itself). RecordingError, once, after
         writing failed; then the messages are dropped (the run is being stopped)."""
-        if self._error is not None:
+        if self._bag.error is not None:
             if not self._reported:
                 self._reported = True
-                raise RecordingError(f'{self._file}: {describe_error(self._error)}') from None
+                raise RecordingError(self._bag.problem)
             return
         self._batch.append((topic, msgtype, message, stamp_ns))
         self.count += 1
@@ -189,30 +260,15 @@ class BagRecorder:
             self._queue.put(self._batch)
             self._batch = []
 
-    @property
-    def _file(self) -> Path:
-        return self.directory / f'{self.directory.name}.mcap'
-
     def _drain(self) -> None:
         store = m.typestore()
         while (batch := self._queue.get()) is not None:
-            if self._error is not None:
-                continue            # the storage failed part-way through a record: nothing more goes in
             for topic, msgtype, message, stamp in batch:
-                try:
-                    connection = self._connections.get(topic)
-                    if connection is None:
-                        connection = self._writer.add_connection(topic, msgtype, typestore=store)
-                        self._connections[topic] = connection
-                    self._writer.write(connection, stamp, store.serialize_cdr(message, msgtype))
-                except BaseException as error:  # the loop hears of it at its next write
-                    self._error = error
-                    break
+                if not self._bag.write(topic, msgtype, stamp, store.serialize_cdr(message, msgtype)):
+                    break               # the storage failed: nothing more goes in (BagFile)
 
     def close(self) -> None:
-        """Write everything queued and finalise the bag (metadata.yaml, MCAP summary and footer); once.
-        After a failure: the part written made readable (``repair``), and a RecordingError in a line naming
-        the file, the cause and what the bag holds."""
+        """Write everything queued and finalise the bag (BagFile.close); once."""
         if self._closed:
             return
         self._closed = True
@@ -221,27 +277,138 @@ class BagRecorder:
             self._batch = []
             self._queue.put(None)
             self._thread.join()
-        if self._error is None:
-            try:
-                self._writer.close()
-                return
-            except OSError as error:              # the disk filled up while finalising
-                self._error = error
-        with contextlib.suppress(OSError):        # its buffer cannot be flushed either
-            self._writer.abort()
-        cause = f'{self._file}: {describe_error(self._error)}'
-        try:
-            held = repair(self.directory, self._custom_data)
-        except (OSError, RepairError) as problem:
-            raise RecordingError(f'{cause}; the bag could not be closed ({describe_error(problem)}): '
-                                 f'catenary-sim repair {self.directory} once there is room') from None
-        raise RecordingError(f'{cause}; the bag is closed with what was written: {held}') from None
+        self._bag.close()
 
     def __enter__(self) -> BagRecorder:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class ProcessBagRecorder:
+    """Writes messages to a rosbag2 MCAP directory from a process of its own (catenary_sim.bag_writer): the
+    loop serialises each message (CDR, about 5 µs) and hands them over a pipe in batches; the writing (MCAP,
+    the file system) runs on the other core, without the loop's interpreter lock. That is what a loop paced
+    to the wall clock needs: with the writer thread (BagRecorder) the EN window's paced run missed 7-15 % of
+    its deadlines, without any recording 0.2-0.6 % (README, Real time).
+
+    Memory is bounded: the pipe holds at most PIPE_BYTES; a writer that falls behind makes ``write`` wait.
+    The writer process closes the bag when the pipe closes, also when this process is killed (SIGKILL): the
+    bag is then closed and readable, only summary.json is missing. It ignores Ctrl-C and SIGTERM (it is in a
+    session of its own) and ends once it has closed the bag. The start costs the set-up about 0.3-1 s (an
+    interpreter, rosbags' import, the bag opened). Errors as BagRecorder's: a failed write is reported once,
+    at a ``write`` after the writer said so, and ``close`` raises the writer's RecordingError.
+    """
+
+    PIPE_BYTES = 1 << 20
+    """The pipe's capacity asked for (Linux's default limit for a process: 1 MiB; else its default 64 KiB)."""
+
+    def __init__(self, directory: Path, custom_data: dict[str, str], cpus: set[int] | None = None):
+        """Start the writer (on ``cpus``, where given) and wait until it has opened the bag (RecordingError
+        if it cannot)."""
+        self.directory = Path(directory)
+        self._store = m.typestore()
+        self._batch: list[tuple[str, str, int, bytes]] = []
+        self._status = b''
+        self._problem: str | None = None
+        self._reported = False
+        self._closed = False
+        self.count = 0
+        self._process = subprocess.Popen([sys.executable, '-m', 'catenary_sim.bag_writer', str(self.directory)],
+                                         stdin=subprocess.PIPE, stdout=subprocess.PIPE, bufsize=0,
+                                         start_new_session=True)
+        with contextlib.suppress(OSError, AttributeError):    # a larger pipe where the platform allows it
+            fcntl.fcntl(self._process.stdin.fileno(), fcntl.F_SETPIPE_SZ, self.PIPE_BYTES)
+        if cpus:
+            os.sched_setaffinity(self._process.pid, cpus)
+        try:
+            self._send(custom_data)
+            opened = self._next_status(block=True)
+        except BaseException:
+            self._process.kill()
+            self._process.wait()
+            raise
+        if opened is None or 'failed' in opened:
+            self._process.wait()
+            raise RecordingError(self._ended(opened))
+
+    def write(self, topic: str, msgtype: str, message: Any, stamp_ns: int) -> None:
+        """Serialise one message and queue it (sent to the writer in batches of BATCH). RecordingError,
+        once, after the writer said a write failed; then the messages are dropped."""
+        if self._problem is not None:
+            if not self._reported:
+                self._reported = True
+                raise RecordingError(self._problem)
+            return
+        self._batch.append((topic, msgtype, stamp_ns, bytes(self._store.serialize_cdr(message, msgtype))))
+        self.count += 1
+        if len(self._batch) >= BATCH:
+            self._flush()
+            if (status := self._next_status(block=False)) is not None and 'error' in status:
+                self._problem = status['error']
+
+    def close(self) -> None:
+        """Send what is queued, close the pipe and wait for the writer to finalise the bag (the writer's
+        RecordingError if it could not); once."""
+        if self._closed:
+            return
+        self._closed = True
+        with contextlib.suppress(BrokenPipeError):
+            self._flush()
+        with contextlib.suppress(BrokenPipeError):
+            self._process.stdin.close()
+        final = None
+        while (status := self._next_status(block=True)) is not None:
+            final = status
+        self._process.wait()
+        if final is None or 'closed' not in final:
+            raise RecordingError(self._ended(final))
+
+    def _flush(self) -> None:
+        if self._batch:
+            batch, self._batch = self._batch, []
+            try:
+                self._send(batch)
+            except BrokenPipeError:
+                self._problem = self._problem or self._ended(None)
+
+    def _send(self, payload: Any) -> None:
+        data = pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL)
+        self._process.stdin.write(FRAME_LENGTH.pack(len(data)) + data)
+
+    def _next_status(self, block: bool) -> dict[str, Any] | None:
+        """The writer's next status line (a JSON object), or None: none yet (``block`` False), or the
+        writer has ended."""
+        stream = self._process.stdout
+        while b'\n' not in self._status:
+            if not block and not select.select([stream], [], [], 0)[0]:
+                return None
+            chunk = stream.read(4096)
+            if not chunk:
+                return None
+            self._status += chunk
+        line, self._status = self._status.split(b'\n', 1)
+        return json.loads(line)
+
+    def _ended(self, status: dict[str, Any] | None) -> str:
+        """What the writer's last status says, or that it ended without one."""
+        if status is not None and 'failed' in status:
+            return status['failed']
+        code = self._process.poll()
+        return (f'{self.directory}: the bag writer process ended (exit status {code}) before it closed the bag; '
+                f'catenary-sim repair {self.directory}')
+
+    def __enter__(self) -> ProcessBagRecorder:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+FRAME_LENGTH = struct.Struct('<Q')
+"""A frame on the writer process's pipe: its length, then a pickled payload (the custom data, then batches
+of (topic, msgtype, stamp in ns, CDR bytes))."""
 
 
 def describe_error(error: BaseException) -> str:
@@ -273,13 +440,22 @@ class MessageCounter:
         self.close()
 
 
-Recorder = BagRecorder | MessageCounter
+Recorder = BagRecorder | ProcessBagRecorder | MessageCounter
+
+BAG_WRITERS = ('thread', 'process')
+"""Where a bag is written: a thread of the run's process (BagRecorder) or a process of its own
+(ProcessBagRecorder)."""
 
 
-def open_recorder(directory: Path, custom_data: dict[str, str], bag: bool = True) -> Recorder:
-    """A BagRecorder into ``directory``, or with ``bag`` False a MessageCounter (the directory holds only
-    what the run writes beside its bag)."""
-    return BagRecorder(directory, custom_data) if bag else MessageCounter(directory)
+def open_recorder(directory: Path, custom_data: dict[str, str], bag: bool = True, writer: str = 'thread',
+                  cpus: set[int] | None = None) -> Recorder:
+    """A recorder into ``directory`` with its ``writer`` (BAG_WRITERS; a process on ``cpus`` where given), or
+    with ``bag`` False a MessageCounter (the directory holds only what the run writes beside its bag)."""
+    if not bag:
+        return MessageCounter(directory)
+    if writer == 'process':
+        return ProcessBagRecorder(directory, custom_data, cpus)
+    return BagRecorder(directory, custom_data)
 
 
 def bag_topics(directory: Path) -> dict[str, int]:

@@ -30,7 +30,8 @@ from catenary_sim.recording import (HIL_KEY, RUN_ID_KEY, SCENARIO_KEY, SETTINGS_
                                     SeriesCollector, describe_error, open_recorder)
 from catenary_sim.nodes.rig import attach_emulated_rig
 from catenary_sim.rig import RigSettings
-from catenary_sim.simulation import CatenarySide, RunError, RunSettings, make_pantographs, require_valid_settings
+from catenary_sim.simulation import (CatenarySide, RunError, RunSettings, cpu_split, make_pantographs,
+                                     require_valid_settings)
 from catenary_sim.statistics import contact_statistics, kept_positions
 from catenary_sim.steppers import ModalStepper
 from catenary_sim.transport import Transport
@@ -112,8 +113,9 @@ def record_run(scenario: Scenario, settings: RunSettings, directory: Path, trans
 
     # the node before the bag: an interrupt while it is made (DDS entities, tens of ms to seconds on a busy
     # machine) leaves no bag without a summary behind
-    node = CatenaryNode(side, transport, record, real_time=real_time)
-    with open_recorder(directory, custom, bag) as recorder:
+    writer, loop_cpu, writer_cpus = cpu_split(settings, real_time)
+    node = CatenaryNode(side, transport, record, real_time=real_time, cpu=loop_cpu)
+    with open_recorder(directory, custom, bag, writer, writer_cpus) as recorder:
         bags.append(recorder)
         setup = time.perf_counter() - started
         try:
@@ -140,7 +142,8 @@ def record_run(scenario: Scenario, settings: RunSettings, directory: Path, trans
             stopped, failure = f'recording failed: {error}', error
         wall = time.perf_counter() - started
         summary = run_summary(scenario, settings, side, node, collector, wall, setup, recorder.count, stopped)
-        summary.update(extra or {}, run_id=run_id, peers=list(node.peers))
+        summary.update(extra or {}, run_id=run_id, peers=list(node.peers), bag_writer=writer if bag else None,
+                       bag_writer_cpus=sorted(writer_cpus) if writer_cpus else None)
         if hil is not None:
             summary['hil'] = hil
     try:

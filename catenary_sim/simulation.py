@@ -8,6 +8,7 @@ same calls in the same order on the same objects, message by message, so both gi
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,6 +19,7 @@ from catenary_sim.dynamics import DEFAULT_MODAL_FMAX, CatenaryDynamics, WireStat
 from catenary_sim.mesh import Array
 from catenary_sim.model import CatenaryModel
 from catenary_sim.pantograph import CONTACT_MODELS, ContactState, PantographDynamics, static_equilibrium
+from catenary_sim.recording import BAG_WRITERS
 from catenary_sim.statistics import kept_positions
 from catenary_sim.steppers import STEPPERS
 from catenary_sim.units import to_kmh
@@ -69,6 +71,12 @@ class RunSettings:
     max_misses: int | None = None
     """A run paced to the wall clock stops with a safe hold after more deadline misses than this (None: it
     keeps going and counts them)."""
+    bag_writer: str | None = None
+    """Where the bag is written (recording.BAG_WRITERS): 'thread' or 'process'; None: a process of its own
+    when the run is paced to the wall clock (its writing then holds no deadline up), else a thread."""
+    pin_cpus: bool | None = None
+    """In a run paced to the wall clock, run the loop on one CPU alone and the bag writer process on the
+    others (``cpu_split``); None: so when the bag is written by a process and there are 2 CPUs or more."""
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, **overrides: object) -> RunSettings:
@@ -77,6 +85,20 @@ class RunSettings:
         values = dict(speed=train.speed, pantographs=train.pantographs, spacing=train.spacing, start=train.start)
         values.update({k: v for k, v in overrides.items() if v is not None})
         return cls(**values)  # type: ignore[arg-type]
+
+
+def cpu_split(settings: RunSettings, real_time: bool) -> tuple[str, int | None, set[int] | None]:
+    """How a run is recorded and where it runs: its bag writer (``bag_writer``'s, by default a process when
+    paced), the CPU of its paced loop and those of its writer process (None: not pinned). Pinned, the loop
+    takes the last of the CPUs this process may use and the writer the others: unpinned, the scheduler
+    woke the writer on the loop's CPU now and then, which held a step up by up to 1.2 ms (README, Real
+    time)."""
+    writer = settings.bag_writer or ('process' if real_time else 'thread')
+    cpus = sorted(os.sched_getaffinity(0))
+    wanted = settings.pin_cpus if settings.pin_cpus is not None else writer == 'process' and len(cpus) > 1
+    if not (real_time and wanted):
+        return writer, None, None
+    return writer, cpus[-1], (set(cpus[:-1]) or None) if writer == 'process' else None
 
 
 def check_settings(scenario: Scenario, settings: RunSettings) -> list[str]:
@@ -91,6 +113,8 @@ def check_settings(scenario: Scenario, settings: RunSettings) -> list[str]:
     if settings.pantographs > 1 and not settings.spacing > 0:
         problems.append(f'spacing: got {settings.spacing} m; {settings.pantographs} pantographs need a '
                         'spacing > 0 m')
+    if settings.bag_writer not in (None, *BAG_WRITERS):
+        problems.append(f'bag_writer: got {shown(settings.bag_writer)}; expected one of {", ".join(BAG_WRITERS)}')
     if settings.max_misses is not None and settings.max_misses < 0:
         problems.append(f'max_misses: got {settings.max_misses}; expected a count ≥ 0')
     if settings.catenary_time_step is not None and settings.exchange_step > 0 and \

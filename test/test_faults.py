@@ -66,12 +66,17 @@ def check_stopped_in_a_line(done: subprocess.CompletedProcess, out: Path, cause:
     return summary
 
 
-def test_a_full_disk_stops_the_run_in_a_line_leaving_a_readable_bag(tmp_path):
+WRITERS = ('thread', 'process')
+"""The bag writers (recording.BAG_WRITERS): each fault holds for both."""
+
+
+@pytest.mark.parametrize('writer', WRITERS)
+def test_a_full_disk_stops_the_run_in_a_line_leaving_a_readable_bag(tmp_path, writer):
     # before: exit 1 with 71 lines of three chained tracebacks, no summary.json and a bag no reader opened
     with small_tmpfs(tmp_path / 'disk') as disk:
         out = disk / 'bag'
-        done = subprocess.run(RUN + ['--duration', '5', '--out', str(out)], capture_output=True, text=True,
-                              timeout=300)
+        done = subprocess.run(RUN + ['--duration', '5', '--bag-writer', writer, '--out', str(out)],
+                              capture_output=True, text=True, timeout=300)
         check_stopped_in_a_line(done, out, 'No space left on device')
 
 
@@ -81,11 +86,12 @@ def _limit_file_size() -> None:
     resource.setrlimit(resource.RLIMIT_FSIZE, (2 << 20, 2 << 20))
 
 
-def test_a_file_size_limit_stops_the_run_in_a_line_leaving_a_readable_bag(tmp_path):
-    # the unprivileged variant: a 2 MiB limit on any file's size
+@pytest.mark.parametrize('writer', WRITERS)
+def test_a_file_size_limit_stops_the_run_in_a_line_leaving_a_readable_bag(tmp_path, writer):
+    # the unprivileged variant: a 2 MiB limit on any file's size (the writer process inherits it)
     out = tmp_path / 'bag'
-    done = subprocess.run(RUN + ['--duration', '5', '--out', str(out)], capture_output=True, text=True,
-                          timeout=300, preexec_fn=_limit_file_size)
+    done = subprocess.run(RUN + ['--duration', '5', '--bag-writer', writer, '--out', str(out)],
+                          capture_output=True, text=True, timeout=300, preexec_fn=_limit_file_size)
     check_stopped_in_a_line(done, out, 'File too large')
 
 
@@ -114,3 +120,29 @@ def test_repair_makes_a_killed_runs_bag_readable_by_every_tool(tmp_path):
     assert after.truncated.startswith('repaired: ')
     assert cli_status(['analyze', str(out), '--window', '126', '189']) == 0
     assert cli_status(['repair', str(out)]) == 2                 # closed now: nothing to repair
+
+
+def test_a_killed_runs_bag_is_closed_by_its_writer_process(tmp_path):
+    # SIGKILL leaves no chance to close anything: with the writer thread the bag needs `catenary-sim repair`
+    # (above); the writer process sees its pipe close and finalises the bag itself, every step it was sent
+    out = tmp_path / 'bag'
+    process = subprocess.Popen(RUN + ['--duration', '60', '--bag-writer', 'process', '--out', str(out)],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not (
+                (out / 'bag.mcap').is_file() and (out / 'bag.mcap').stat().st_size > 3 << 20):
+            time.sleep(0.2)
+    finally:
+        process.kill()
+        process.wait()
+    deadline = time.monotonic() + 60
+    while not (out / 'metadata.yaml').exists() and time.monotonic() < deadline:
+        time.sleep(0.1)                     # the writer drains the pipe and closes the bag
+    counts = counts_of(out)
+    collector, custom = read_bag(out)
+    steps = len(collector.series(0, 1e-3).force)
+    assert steps == counts['/pantograph_0/contact_force'] > 2500 and counts['/clock'] >= steps
+    assert np.array_equal(sorted(collector.forces[0]), np.arange(steps))      # every step up to there
+    assert custom[SCENARIO_KEY] and REPAIRED_KEY not in custom                # closed, not repaired
+    assert not (out / 'summary.json').exists()

@@ -28,3 +28,54 @@ def test_max_misses_without_real_time_is_refused(tmp_path, capsys):
     assert main(['run', 'seed_tgv', '--max-misses', '3', '--out', str(tmp_path / 'x')]) == 2
     error = capsys.readouterr().err
     assert '--max-misses: got 3; it limits the deadline misses of a paced run, so it needs --real-time' in error
+
+
+def test_a_paced_run_writes_its_bag_from_a_process_pinned_apart_from_the_loop(tmp_path, monkeypatch):
+    # The writer thread held the interpreter's lock in the paced loop (7-15 % of the EN window's deadlines
+    # missed); a writer process on the other CPU does not. By default a paced run on 2 CPUs or more: the
+    # loop on the last CPU, the writer on the rest, the loop's CPUs as they were after the run.
+    import os
+    before = os.sched_getaffinity(0)
+    monkeypatch.setattr(os, 'sched_getaffinity', lambda pid: {0, 1})      # as on a 2-core machine
+    pinned: dict[int, set[int]] = {}
+    monkeypatch.setattr(os, 'sched_setaffinity', lambda pid, cpus: pinned.setdefault(pid, set(cpus)))
+    out = tmp_path / 'paced'
+    assert main(['run', 'en50318_2002_like', '--spans', 'endless', '--duration', '0.3', '--real-time',
+                 '--out', str(out)]) == 0
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['bag_writer'] == 'process' and summary['bag_writer_cpus'] == [0]
+    assert summary['loop_timing']['cpu'] == 1 and pinned[0] == {1}
+    assert [cpus for pid, cpus in pinned.items() if pid != 0] == [{0}]              # the writer's
+    monkeypatch.undo()
+    assert os.sched_getaffinity(0) == before
+
+
+def test_pinning_follows_the_settings(monkeypatch):
+    import os
+
+    from catenary_sim.config import load_scenario
+    from catenary_sim.simulation import RunSettings, cpu_split
+    settings = RunSettings.from_scenario(load_scenario('seed_tgv'))
+    monkeypatch.setattr(os, 'sched_getaffinity', lambda pid: {2, 3, 5})
+    assert cpu_split(settings, real_time=False) == ('thread', None, None)
+    assert cpu_split(settings, real_time=True) == ('process', 5, {2, 3})
+    assert cpu_split(settings.__class__(**{**vars(settings), 'pin_cpus': False}), True) == ('process', None, None)
+    thread = settings.__class__(**{**vars(settings), 'bag_writer': 'thread'})
+    assert cpu_split(thread, True) == ('thread', None, None)                       # nothing apart to pin
+    assert cpu_split(settings.__class__(**{**vars(thread), 'pin_cpus': True}), True) == ('thread', 5, None)
+    monkeypatch.setattr(os, 'sched_getaffinity', lambda pid: {0})
+    assert cpu_split(settings, real_time=True) == ('process', None, None)          # one CPU: not pinned
+
+
+def test_the_writer_process_and_the_thread_write_the_same_bag(tmp_path):
+    from catenary_sim.recording import SCENARIO_KEY, SETTINGS_KEY, read_bag
+    from test_faults import counts_of
+    bags = {}
+    for writer in ('thread', 'process'):
+        assert main(['run', 'seed_tgv', '--bag-writer', writer, '--out', str(tmp_path / writer)]) == 0
+        collector, custom = read_bag(tmp_path / writer)
+        bags[writer] = (counts_of(tmp_path / writer), collector.series(0, 1e-3).force, custom)
+    (thread_counts, thread_force, thread_custom), (counts, force, custom) = bags['thread'], bags['process']
+    assert counts == thread_counts and len(force) > 1000 and (force == thread_force).all()
+    assert custom[SCENARIO_KEY] == thread_custom[SCENARIO_KEY]
+    assert json.loads(custom[SETTINGS_KEY]) == {**json.loads(thread_custom[SETTINGS_KEY]), 'bag_writer': 'process'}

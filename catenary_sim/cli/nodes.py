@@ -334,11 +334,12 @@ def node_arguments(args: argparse.Namespace) -> list[str]:
     """The flags every node of a launch gets."""
     flags = ['--real-time'] if args.real_time else []
     flags += ['--no-safety-limits'] if args.no_safety_limits else []
+    flags += [] if args.pin_cpus is None else ['--pin-cpus' if args.pin_cpus else '--no-pin-cpus']
     flags += ['--scenario', scenario_of(args), '--stepper', args.stepper,
              '--exchange-step', repr(args.exchange_step), '--modal-fmax', repr(args.modal_fmax),
              '--domain', str(args.domain), '--timeout', repr(args.timeout), '--transport', args.transport]
     for name in ('speed', 'pantographs', 'spacing', 'start', 'time_step', 'window_spans', 'spans', 'duration',
-                 'max_misses', 'dds_config'):
+                 'max_misses', 'bag_writer', 'dds_config'):
         value = getattr(args, name)
         if value is not None:
             flags += [f'--{name.replace("_", "-")}', str(value) if isinstance(value, (Path, str)) else repr(value)]

@@ -18,6 +18,7 @@ from catenary_sim.config import (DEFAULT_SCENARIO, DEFAULT_WINDOW_SPANS, ENDLESS
 from catenary_sim.dynamics import DEFAULT_MODAL_FMAX
 from catenary_sim.nodes.catenary import SafeHoldError
 from catenary_sim.nodes.relay import RelaySettings
+from catenary_sim.recording import BAG_WRITERS
 from catenary_sim.rig import RigSettings
 from catenary_sim.batch import run_batch
 from catenary_sim.cli.types import finite, positive, speed_kmh, speed_list, whole
@@ -84,6 +85,14 @@ def add_run_options(parser: argparse.ArgumentParser, catenary: bool = True) -> N
     parser.add_argument('--max-misses', type=whole(0), metavar='N',
                         help=catenary_only('with --real-time: more than N deadline misses stop the run with a safe '
                                            'hold (default: keep going, counting them)'))
+    parser.add_argument('--bag-writer', choices=BAG_WRITERS,
+                        help=catenary_only('write the bag from a thread of the run or a process of its own '
+                                           '(default: a process when --real-time, its writing then holding no '
+                                           'deadline up; else a thread)'))
+    parser.add_argument('--pin-cpus', action=argparse.BooleanOptionalAction,
+                        help=catenary_only('with --real-time: run the loop on one CPU alone and the bag writer '
+                                           'process on the others (default: so with a bag writer process and 2 '
+                                           'CPUs or more)'))
     parser.add_argument('--no-safety-limits', action='store_true',
                         help="do not check the scenario's safety limits (an offline study beyond a rig's limits)")
     parser.add_argument('--start', type=finite('m'), metavar='M',
@@ -159,7 +168,8 @@ def settings_from_args(scenario: Any, args: argparse.Namespace, speed_kmh: float
         spacing=getattr(args, 'spacing', None), stepper=args.stepper,
         exchange_step=args.exchange_step, catenary_time_step=args.time_step, modal_fmax=args.modal_fmax,
         start=args.start,
-        safety_limits=not args.no_safety_limits, max_misses=args.max_misses)
+        safety_limits=not args.no_safety_limits, max_misses=args.max_misses,
+        bag_writer=getattr(args, 'bag_writer', None), pin_cpus=getattr(args, 'pin_cpus', None))
     if args.max_misses is not None and not args.real_time:
         raise RunError(f'--max-misses: got {args.max_misses}; it limits the deadline misses of a paced run, '
                        'so it needs --real-time')

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import gc
 import math
+import os
 import sys
 import time
 from collections.abc import Callable
@@ -62,37 +63,44 @@ class LoopTiming:
     SWITCH_INTERVAL = 2e-4
     """s: while paced, other threads (the bag writer) hand the interpreter back this often (default 5 ms)."""
 
-    def __init__(self, period: float, pace: bool, max_misses: int | None = None):
-        """``max_misses``: when pacing, more deadline misses than this call for a safe hold (None: none)."""
+    def __init__(self, period: float, pace: bool, max_misses: int | None = None, cpu: int | None = None):
+        """``max_misses``: when pacing, more deadline misses than this call for a safe hold (None: none);
+        ``cpu``: when pacing, the loop's process runs on this CPU alone (its bag writer on the others)."""
         self.period = period
         self.pace = pace
         self.max_misses = max_misses
+        self.cpu = cpu
         self.latencies = DurationHistogram()
         """s per step: uplift published → every answer in (bounded memory, catenary_sim.histogram)."""
         self.compute = DurationHistogram()
         """s per step: the catenary's own work (the wire state under the contact points, the advance)."""
         self.misses = 0
-        self._saved: tuple[bool, float] | None = None
+        self._saved: tuple[bool, float, set[int]] | None = None
         self._origin = 0.0
         self._published = 0.0
 
     def start(self) -> None:
         """Begin. When pacing, garbage-collection pauses of tens of ms would miss deadlines, so the objects
         made so far are frozen and the collector is off until ``stop`` (the loop's objects are freed by
-        reference counting), and the thread switch interval is shortened."""
+        reference counting), the thread switch interval is shortened and, with ``cpu``, the process is
+        pinned to it."""
         if self.pace:
-            self._saved = (gc.isenabled(), sys.getswitchinterval())
+            self._saved = (gc.isenabled(), sys.getswitchinterval(), os.sched_getaffinity(0))
             gc.freeze()
             gc.disable()
             sys.setswitchinterval(self.SWITCH_INTERVAL)
+            if self.cpu is not None:
+                os.sched_setaffinity(0, {self.cpu})
         self._origin = time.perf_counter()
 
     def stop(self) -> None:
-        """End pacing: the collector and the switch interval as they were (nothing if it never began)."""
+        """End pacing: the collector, the switch interval and the CPUs as they were (nothing if it never
+        began)."""
         if self._saved is None:
             return
-        (enabled, interval), self._saved = self._saved, None
+        (enabled, interval, cpus), self._saved = self._saved, None
         sys.setswitchinterval(interval)
+        os.sched_setaffinity(0, cpus)
         gc.unfreeze()
         if enabled:
             gc.enable()
@@ -132,9 +140,9 @@ class LoopTiming:
         return None
 
     def summary(self) -> dict[str, float | int | bool | None]:
-        """The loop's timing for summary.json: steps, misses, and latency and compute percentiles in ms (to
-        0.5 %: catenary_sim.histogram; the maxima exact)."""
-        return {'paced': self.pace, 'steps': self.latencies.count,
+        """The loop's timing for summary.json: steps, the CPU it was pinned to (None: not pinned), misses, and
+        latency and compute percentiles in ms (to 0.5 %: catenary_sim.histogram; the maxima exact)."""
+        return {'paced': self.pace, 'steps': self.latencies.count, 'cpu': self.cpu if self.pace else None,
                 'deadline_misses': self.misses if self.pace else None, 'max_misses': self.max_misses,
                 **self.latencies.percentiles_ms('latency'), **self.compute.percentiles_ms('compute')}
 
@@ -241,11 +249,12 @@ class CatenaryNode:
 
     def __init__(self, side: CatenarySide, transport: Transport, record: Record,
                  snapshot_period: float = 0.02, status_period: float = 0.1, snapshot_spacing: float = 1.0,
-                 real_time: bool = False):
-        """``real_time``: pace the steps to the wall clock (step k published at t0 + k·Δtₓ); the loop's
-        timing statistics are kept in ``timing`` either way."""
+                 real_time: bool = False, cpu: int | None = None):
+        """``real_time``: pace the steps to the wall clock (step k published at t0 + k·Δtₓ), on CPU ``cpu``
+        alone where given; the loop's timing statistics are kept in ``timing`` either way."""
         self.side = side
-        self.timing = LoopTiming(side.settings.exchange_step, pace=real_time, max_misses=side.settings.max_misses)
+        self.timing = LoopTiming(side.settings.exchange_step, pace=real_time, max_misses=side.settings.max_misses,
+                                 cpu=cpu)
         self.record = record
         self.step = 0
         self.finished = False
