@@ -195,7 +195,7 @@ def _mode_stable_step(omega: float, alpha: float, beta: float, scheme: str) -> f
         return float(np.abs(np.linalg.eigvals(np.array(columns).T)).max())
 
     low, high = 0.0, 2.0 / omega
-    if spectral_radius(high) <= 1.0 + 1e-12:
+    if spectral_radius(high) <= 1.0 + DOUBLE_ROOT_TOLERANCE:
         return high
     if spectral_radius(1e-4 * high) > 1.0 + 1e-12:   # unstable even at a tiny step (undamped forward Euler)
         return 0.0
@@ -203,6 +203,13 @@ def _mode_stable_step(omega: float, alpha: float, beta: float, scheme: str) -> f
         middle = (low + high) / 2
         low, high = (middle, high) if spectral_radius(middle) <= 1.0 + 1e-12 else (low, middle)
     return low
+
+
+DOUBLE_ROOT_TOLERANCE = 1e-7
+"""At 2/ω, the undamped limit of central differences, two roots of the amplification matrix meet at −1 (a
+defective matrix), where its computed eigenvalues are accurate to about √ε ≈ 1.5e-8 only: a spectral radius
+up to 1 + this counts as 1 there (with 1e-12, numpy 2.4's LAPACK put the limit 9e-10 below 2/ω, 2.3's had it
+exactly). Elsewhere the roots at the limit are simple and accurate to round-off, and 1e-12 stands."""
 
 
 @dataclass
