@@ -18,9 +18,9 @@ from rosbags.highlevel import AnyReaderError
 
 from catenary_sim.config import Scenario, parse_scenario
 from catenary_sim.nodes.pantograph import Pantograph
+from catenary_sim.bag_writer import REPAIRED_KEY
 from catenary_sim.recording import (
     HIL_KEY,
-    REPAIRED_KEY,
     SCENARIO_KEY,
     SETTINGS_KEY,
     SeriesCollector,

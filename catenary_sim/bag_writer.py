@@ -1,4 +1,9 @@
-"""The bag writer process of a run (recording.ProcessBagRecorder): ``python -m catenary_sim.bag_writer DIR``.
+"""Writing a bag: the file side of the recorders (BagFile: a rosbag2 MCAP directory written message by
+message, closed, or after a failure repaired; ``repair`` for a bag whose writer was killed), and the bag
+writer process of a run (recording.ProcessBagRecorder): ``python -m catenary_sim.bag_writer DIR``. It imports
+rosbags and mcap only, not scipy, so that the process starts in a few tenths of a second.
+
+The process:
 
 It reads frames from stdin (recording.FRAME_LENGTH: the bag's custom data, then batches of serialised
 messages), writes them to the rosbag2 directory DIR (recording.BagFile) and reports on stdout, a JSON object
@@ -13,11 +18,201 @@ import contextlib
 import json
 import pickle
 import signal
+import struct
 import sys
+from collections import defaultdict
 from pathlib import Path
 from typing import Any, BinaryIO
 
-from catenary_sim.recording import FRAME_LENGTH, BagFile, RecordingError
+import yaml
+from rosbags.rosbag2 import StoragePlugin, Writer
+
+from catenary_sim import messages as m
+
+
+FRAME_LENGTH = struct.Struct('<Q')
+"""A frame on the writer process's pipe: its length, then a pickled payload (the custom data, then batches
+of (topic, msgtype, stamp in ns, CDR bytes))."""
+
+
+class RecordingError(RuntimeError):
+    """The bag could not be written completely (the machine's fault: a full disk, an I/O error)."""
+
+
+class RepairError(ValueError):
+    """A bag that ``repair`` cannot or need not repair."""
+
+
+REPAIRED_KEY = 'catenary_sim.repaired'
+"""Custom data of a repaired bag: what its writer left and what was lost, in a line."""
+
+
+def describe_error(error: BaseException) -> str:
+    """An error in a few words: an OSError's strerror (``No space left on device``), else its message."""
+    if isinstance(error, OSError) and error.strerror:
+        return error.strerror
+    return str(error) or type(error).__name__
+
+
+class BagFile:
+    """A rosbag2 MCAP directory being written, message by message as CDR bytes; the part of the recorders
+    that touches the file, shared by the writer thread (BagRecorder) and the writer process
+    (ProcessBagRecorder, catenary_sim.bag_writer).
+
+    ``close`` finalises it (metadata.yaml, MCAP summary and footer). If a write failed (a full disk; the
+    error is kept in ``error``, in a line in ``problem``) or finalising fails, ``close`` makes the part written
+    readable (``repair``) and raises a RecordingError saying what the bag holds.
+    """
+
+    def __init__(self, directory: Path, custom_data: dict[str, str]):
+        """Create the directory and open its file; RecordingError if there is no room even for that."""
+        self.directory = Path(directory)
+        self._custom_data = dict(custom_data)
+        self._store = m.typestore()
+        self._writer = Writer(self.directory, version=9, storage_plugin=StoragePlugin.MCAP)
+        for key, value in custom_data.items():
+            self._writer.set_custom_data(key, value)
+        try:
+            self._writer.open()
+        except OSError as error:                  # no room even for the directory or the file's header
+            raise RecordingError(f'{self.directory}: {describe_error(error)}') from None
+        self._connections: dict[str, Any] = {}
+        self.error: BaseException | None = None
+
+    @property
+    def file(self) -> Path:
+        return self.directory / f'{self.directory.name}.mcap'
+
+    @property
+    def problem(self) -> str:
+        """The failed write, in a line naming the file (empty while none failed)."""
+        return '' if self.error is None else f'{self.file}: {describe_error(self.error)}'
+
+    def write(self, topic: str, msgtype: str, stamp_ns: int, data: bytes) -> bool:
+        """Write one message (CDR bytes); False, with ``error`` set, if the storage failed (then nothing
+        more is written: the file may have stopped part-way through a record)."""
+        if self.error is not None:
+            return False
+        try:
+            connection = self._connections.get(topic)
+            if connection is None:
+                connection = self._writer.add_connection(topic, msgtype, typestore=self._store)
+                self._connections[topic] = connection
+            self._writer.write(connection, stamp_ns, data)
+            return True
+        except BaseException as error:
+            self.error = error
+            return False
+
+    def close(self) -> None:
+        """Finalise the bag; after a failure, the part written made readable (``repair``) and a
+        RecordingError in a line naming the file, the cause and what the bag holds."""
+        if self.error is None:
+            try:
+                self._writer.close()
+                return
+            except OSError as error:              # the disk filled up while finalising
+                self.error = error
+        with contextlib.suppress(OSError):        # its buffer cannot be flushed either
+            self._writer.abort()
+        cause = self.problem
+        try:
+            held = repair(self.directory, self._custom_data)
+        except (OSError, RepairError) as problem:
+            raise RecordingError(f'{cause}; the bag could not be closed ({describe_error(problem)}): '
+                                 f'catenary-sim repair {self.directory} once there is room') from None
+        raise RecordingError(f'{cause}; the bag is closed with what was written: {held}') from None
+
+
+def repair(directory: Path, custom_data: dict[str, str] | None = None) -> str:
+    """Close a bag whose writer stopped part-way (killed, or its disk full), so that every tool reads it:
+    its .mcap is cut after the last complete record (``mcap``'s stream reader finds it; the writer flushes
+    about 1 MiB at a time), ended with a DataEnd and a Footer without a summary section (readers then scan
+    it, rosbags' AnyReader included), and metadata.yaml is written for that part as rosbags' writer writes
+    it: the topics with their message counts, types, QoS and type hashes, start and duration, the
+    ``custom_data`` (the scenario and settings, where the caller has them; a killed writer's are lost) and
+    REPAIRED_KEY. Returns what the bag now holds, in a line. RepairError for a bag with a metadata.yaml
+    (nothing to repair) or without a readable .mcap. Only for a bag whose writer is gone: cutting a file
+    that is still being written would break it."""
+    from mcap.data_stream import RecordBuilder
+    from mcap.exceptions import EndOfFile
+    from mcap.records import Channel, DataEnd, Footer, Message, Schema
+    from mcap.stream_reader import StreamReader
+    from mcap.writer import MCAP0_MAGIC
+
+    directory = Path(directory)
+    if (directory / 'metadata.yaml').is_file():
+        raise RepairError(f'{directory}: has its metadata.yaml (closed); nothing to repair')
+    files = sorted(directory.glob('*.mcap'))
+    if len(files) != 1:
+        raise RepairError(f'{directory}: expected one .mcap file, found {len(files) or "none"}')
+    path = files[0]
+    schemas: dict[int, str] = {}
+    channels: dict[int, Channel] = {}
+    counts: dict[int, int] = defaultdict(int)
+    first, last, end = None, None, 0
+    problem = 'the file ends there'
+    with open(path, 'rb') as stream:
+        try:
+            for record in StreamReader(stream, validate_crcs=True).records:
+                if isinstance(record, DataEnd):  # a closed file: its summary section is written again
+                    problem = 'its data section is complete'
+                    break
+                if isinstance(record, Schema):
+                    schemas[record.id] = record.name
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                elif isinstance(record, Message):
+                    counts[record.channel_id] += 1
+                    first = record.log_time if first is None else min(first, record.log_time)
+                    last = record.log_time if last is None else max(last, record.log_time)
+                end = stream.tell()              # after the record (a chunk's: after the whole chunk)
+        except EndOfFile:                        # a record cut short ends the readable part
+            problem = f'the rest, from byte {end}, was cut short'
+        except Exception as error:               # as does a broken one
+            problem = f'the rest, from byte {end}, is broken ({type(error).__name__}: {error})'
+    if not channels:
+        raise RepairError(f'{path}: no complete record ({problem}); nothing readable to repair')
+    builder = RecordBuilder()
+    DataEnd(data_section_crc=0).write(builder)
+    Footer(summary_start=0, summary_offset_start=0, summary_crc=0).write(builder)
+    with open(path, 'r+b') as stream:
+        stream.truncate(end)
+        stream.seek(end)
+        stream.write(builder.end() + MCAP0_MAGIC)
+    steps = sum(n for i, n in counts.items() if channels[i].topic == '/clock')
+    held = f'{steps} steps up to t = {(last or 0) * 1e-9:.3f} s ({sum(counts.values())} messages); {problem}'
+    store = m.typestore()
+    start = first or 0
+    duration = (last or 0) - start
+
+    def topic(channel: Channel) -> dict[str, Any]:
+        msgtype = schemas.get(channel.schema_id, '')
+        try:
+            digest = store.hash_rihs01(msgtype)
+        except Exception:                       # a type this package does not know
+            digest = ''
+        return {'topic_metadata': {
+            'name': channel.topic, 'type': msgtype, 'serialization_format': channel.message_encoding,
+            'offered_qos_profiles': yaml.safe_load(channel.metadata.get('offered_qos_profiles', '')) or [],
+            'type_description_hash': digest}, 'message_count': counts[channel.id]}
+
+    information = {
+        'version': 9, 'storage_identifier': 'mcap', 'relative_file_paths': [path.name],
+        'duration': {'nanoseconds': duration}, 'starting_time': {'nanoseconds_since_epoch': start},
+        'message_count': sum(counts.values()),
+        'topics_with_message_count': [topic(c) for _, c in sorted(channels.items())],
+        'compression_format': '', 'compression_mode': '',
+        'files': [{'path': path.name, 'starting_time': {'nanoseconds_since_epoch': start},
+                   'duration': {'nanoseconds': duration}, 'message_count': sum(counts.values())}],
+        'custom_data': {**(custom_data or {}), REPAIRED_KEY: f'repaired: {held}'},
+        'ros_distro': 'rosbags'}
+    metadata = directory / 'metadata.yaml'
+    partial = metadata.with_suffix('.yaml.tmp')
+    partial.write_text(yaml.safe_dump({'rosbag2_bagfile_information': information}, sort_keys=False),
+                       encoding='utf-8')
+    partial.replace(metadata)
+    return held
 
 
 def read_frame(stream: BinaryIO) -> Any | None:

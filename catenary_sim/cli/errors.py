@@ -4,7 +4,7 @@ from catenary_sim.analysis import AnalysisError
 from catenary_sim.config import ConfigError
 from catenary_sim.formfinding import FormFindingError
 from catenary_sim.modal import ModalError
-from catenary_sim.recording import RecordingError, RepairError
+from catenary_sim.bag_writer import RecordingError, RepairError
 from catenary_sim.runner import LockstepStalled
 from catenary_sim.simulation import RunError
 from catenary_sim.statics import StaticsError

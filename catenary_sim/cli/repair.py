@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from catenary_sim.recording import repair
+from catenary_sim.bag_writer import repair
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
