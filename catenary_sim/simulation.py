@@ -75,7 +75,7 @@ class RunSettings:
     """Where the bag is written (recording.BAG_WRITERS): 'thread' or 'process'; None: a process of its own
     when the run is paced to the wall clock (its writing then holds no deadline up), else a thread."""
     pin_cpus: bool | None = None
-    """In a run paced to the wall clock, run the loop on one CPU alone and the bag writer process on the
+    """In a run paced to the wall clock, run the loop (its thread) on one CPU and the bag writer process on the
     others (``cpu_split``); None: so when the bag is written by a process and there are 2 CPUs or more."""
 
     @classmethod

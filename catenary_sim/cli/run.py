@@ -90,7 +90,7 @@ def add_run_options(parser: argparse.ArgumentParser, catenary: bool = True) -> N
                                            '(default: a process when --real-time, its writing then holding no '
                                            'deadline up; else a thread)'))
     parser.add_argument('--pin-cpus', action=argparse.BooleanOptionalAction,
-                        help=catenary_only('with --real-time: run the loop on one CPU alone and the bag writer '
+                        help=catenary_only('with --real-time: run the loop on one CPU and the bag writer '
                                            'process on the others (default: so with a bag writer process and 2 '
                                            'CPUs or more)'))
     parser.add_argument('--no-safety-limits', action='store_true',

@@ -65,7 +65,7 @@ class LoopTiming:
 
     def __init__(self, period: float, pace: bool, max_misses: int | None = None, cpu: int | None = None):
         """``max_misses``: when pacing, more deadline misses than this call for a safe hold (None: none);
-        ``cpu``: when pacing, the loop's process runs on this CPU alone (its bag writer on the others)."""
+        ``cpu``: when pacing, the loop's thread runs on this CPU only (its bag writer on the others)."""
         self.period = period
         self.pace = pace
         self.max_misses = max_misses
@@ -82,8 +82,8 @@ class LoopTiming:
     def start(self) -> None:
         """Begin. When pacing, garbage-collection pauses of tens of ms would miss deadlines, so the objects
         made so far are frozen and the collector is off until ``stop`` (the loop's objects are freed by
-        reference counting), the thread switch interval is shortened and, with ``cpu``, the process is
-        pinned to it."""
+        reference counting), the thread switch interval is shortened and, with ``cpu``, the
+        thread running the loop is pinned to it (threads made before, as DDS's, keep their CPUs)."""
         if self.pace:
             self._saved = (gc.isenabled(), sys.getswitchinterval(), os.sched_getaffinity(0))
             gc.freeze()
