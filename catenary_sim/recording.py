@@ -228,6 +228,7 @@ class ProcessBagRecorder:
         self._store = m.typestore()
         self._batch: list[tuple[str, str, int, bytes]] = []
         self._status = b''
+        self._cut = False
         self._problem: str | None = None
         self._reported = False
         self._closed = False
@@ -291,8 +292,19 @@ class ProcessBagRecorder:
                 self._problem = self._problem or self._ended(None)
 
     def _send(self, payload: Any) -> None:
+        """One frame to the writer. An interrupt (Ctrl-C) in the middle of the write may leave the frame cut
+        short: then nothing more is sent, and the writer drops the cut frame at the end of the stream and
+        closes the bag with what came before it."""
+        if self._cut:
+            return
         data = pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL)
-        self._process.stdin.write(FRAME_LENGTH.pack(len(data)) + data)
+        frame = memoryview(FRAME_LENGTH.pack(len(data)) + data)
+        try:
+            while frame:                      # a write to a pipe may take part of it
+                frame = frame[self._process.stdin.write(frame):]
+        except BaseException:
+            self._cut = True
+            raise
 
     def _next_status(self, block: bool) -> dict[str, Any] | None:
         """The writer's next status line (a JSON object), or None: none yet (``block`` False), or the

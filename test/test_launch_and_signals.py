@@ -8,23 +8,30 @@ import subprocess
 import sys
 import time
 
+import pytest
+
 from catenary_sim.recording import read_bag
 
 
-def test_sigterm_leaves_a_closed_bag_and_an_incomplete_summary(tmp_path):
+@pytest.mark.parametrize('writer, signal_number', [('thread', signal.SIGTERM), ('process', signal.SIGTERM),
+                                                   ('process', signal.SIGINT)])
+def test_sigterm_leaves_a_closed_bag_and_an_incomplete_summary(tmp_path, writer, signal_number):
+    # SIGINT as a terminal's Ctrl-C sends it: to the whole process group, which the writer process is not in
+    # (a session of its own: it closes the bag when the run closes its pipe, not on the signal)
     out = tmp_path / 'run'
-    process = subprocess.Popen([sys.executable, '-m', 'catenary_sim', 'run', 'pantocat', '--out', str(out)],
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                               env={**os.environ, 'PYTHONUNBUFFERED': '1'})
+    process = subprocess.Popen([sys.executable, '-m', 'catenary_sim', 'run', 'pantocat', '--bag-writer', writer,
+                                '--out', str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               env={**os.environ, 'PYTHONUNBUFFERED': '1'}, start_new_session=True)
     deadline = time.monotonic() + 60
     while not out.exists() and time.monotonic() < deadline:
         time.sleep(0.1)  # the bag directory appears once set-up is done and the loop starts
     time.sleep(1.0)
-    process.send_signal(signal.SIGTERM)
+    os.killpg(process.pid, signal_number)
     _, stderr = process.communicate(timeout=60)
     assert process.returncode == 130, stderr
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['complete'] is False and 'SIGTERM' in summary['reason']
+    assert summary['bag_writer'] == writer
     collector, _ = read_bag(out)
     # every step before the one interrupted is in the bag; that step's answer may be too (the signal can
     # land between its arrival and the catenary's advance)
