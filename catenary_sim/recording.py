@@ -205,16 +205,16 @@ class BagRecorder:
 
 class ProcessBagRecorder:
     """Writes messages to a rosbag2 MCAP directory from a process of its own (catenary_sim.bag_writer): the
-    loop serialises each message (CDR, about 5 µs) and hands them over a pipe in batches; the writing (MCAP,
-    the file system) runs on the other core, without the loop's interpreter lock. That is what a loop paced
-    to the wall clock needs: with the writer thread (BagRecorder) the EN window's paced run missed 7-15 % of
-    its deadlines, without any recording 0.2-0.6 % (README, Real time).
+    loop serialises each message (rosbags' CDR, about 9-12 µs) and hands them over a pipe in batches; the
+    writing (MCAP, the file system) runs on another CPU, without the loop's interpreter lock. That is what a
+    loop paced to the wall clock needs: with the writer thread (BagRecorder) the EN window's paced run missed
+    7-27 % of its deadlines, without any recording 0.2-0.6 % (README, Real time).
 
     Memory is bounded: the pipe holds at most PIPE_BYTES; a writer that falls behind makes ``write`` wait.
     The writer process closes the bag when the pipe closes, also when this process is killed (SIGKILL): the
     bag is then closed and readable, only summary.json is missing. It ignores Ctrl-C and SIGTERM (it is in a
-    session of its own) and ends once it has closed the bag. The start costs the set-up about 0.35 s (an
-    interpreter, rosbags' import: catenary_sim.bag_writer imports no scipy; the bag opened). Errors as BagRecorder's: a failed write is reported once,
+    session of its own) and ends once it has closed the bag. Its start costs the set-up about 0.35 s (an
+    interpreter, rosbags' import, the bag opened). Errors as BagRecorder's: a failed write is reported once,
     at a ``write`` after the writer said so, and ``close`` raises the writer's RecordingError.
     """
 
