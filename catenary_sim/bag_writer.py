@@ -3,10 +3,8 @@ message, closed, or after a failure repaired; ``repair`` for a bag whose writer 
 writer process of a run (recording.ProcessBagRecorder): ``python -m catenary_sim.bag_writer DIR``. It imports
 rosbags and mcap only, not scipy, so that the process starts in a few tenths of a second.
 
-The process:
-
-It reads frames from stdin (recording.FRAME_LENGTH: the bag's custom data, then batches of serialised
-messages), writes them to the rosbag2 directory DIR (recording.BagFile) and reports on stdout, a JSON object
+The process reads frames from stdin (FRAME_LENGTH: the bag's custom data, then batches of serialised
+messages), writes them to the rosbag2 directory DIR (BagFile) and reports on stdout, a JSON object
 per line: ``opened``, then ``error`` once if a write failed (the rest is read and dropped), and at the end
 ``closed`` or ``failed`` (the RecordingError of the bag's closing, the part written repaired). When stdin
 ends (the run closed it, or the run's process died) it closes the bag and exits. Ctrl-C and SIGTERM are
