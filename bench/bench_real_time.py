@@ -63,7 +63,8 @@ def empty_loop(duration: float, period: float = 1e-3) -> str:
     finally:
         timing.stop()
     late = ' / '.join(f'{lateness.percentile(q) * 1e3:.3f}' for q in (50, 99, 99.9)) + f' / {lateness.max * 1e3:.3f}'
-    return f'| (0) the pacing alone, no work, 1 kHz | {steps - 1} | {timing.misses} ({timing.misses / (steps - 1):.2%}) | {late} (wake-up lateness) | |'
+    share = timing.misses / (steps - 1)
+    return f'| (0) the pacing alone, no work, 1 kHz | {steps - 1} | {timing.misses} ({share:.2%}) | {late} (wake-up lateness) | |'
 
 
 def row(label: str, summary: dict) -> str:

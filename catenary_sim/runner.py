@@ -27,7 +27,8 @@ from catenary_sim.nodes.catenary import CatenaryNode, SafeHoldError
 from catenary_sim.nodes.pantograph import PantographNode
 from catenary_sim.nodes.relay import SERVICE_WAIT, RelayNode, RelaySettings, make_relay
 from catenary_sim.bag_writer import RecordingError, describe_error
-from catenary_sim.recording import HIL_KEY, RUN_ID_KEY, SCENARIO_KEY, SETTINGS_KEY, Recorder, SeriesCollector, open_recorder
+from catenary_sim.recording import (HIL_KEY, RUN_ID_KEY, SCENARIO_KEY, SETTINGS_KEY, Recorder, SeriesCollector,
+                                    open_recorder)
 from catenary_sim.nodes.rig import attach_emulated_rig
 from catenary_sim.rig import RigSettings
 from catenary_sim.simulation import (CatenarySide, RunError, RunSettings, cpu_split, make_pantographs,

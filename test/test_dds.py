@@ -207,17 +207,22 @@ def test_nodes_announce_themselves_for_ros_tools():
 
 
 PACED_SCENARIO = 'en50318_2002_like'
-PACED_LINE = ['--spans', 'endless', '--duration', '20']
-"""The identity tests' run: paced (--real-time) on the endless line, it lasts 20 s of wall-clock time on any
-machine, long enough for a rogue or a second run to join it (PantoCat's whole line did that too, in minutes
-under load), and its forces are those of the same run in one process, bit for bit."""
 
 
-def _run_alone(out, duration: float | None = None) -> dict:
+def paced_line(duration: float = 20.0) -> list[str]:
+    """The identity tests' run: paced (--real-time) on the endless line, it lasts 20 s of wall-clock time on
+    any machine, long enough for a rogue or a second run to join it (PantoCat's whole line did that too, in
+    minutes under load), and its forces are those of the same run in one process, bit for bit."""
+    return ['--spans', 'endless', '--duration', repr(duration)]
+
+
+PACED_LINE = paced_line()
+
+
+def _run_alone(out, duration: float = 20.0) -> dict:
     """The identity tests' run in one process (`catenary-sim run`), unpaced (pacing does not change a force),
     or its first ``duration`` s (the same forces up to there); its summary."""
-    line = PACED_LINE if duration is None else PACED_LINE[:-1] + [repr(duration)]
-    assert main(['run', PACED_SCENARIO, *line, '--out', str(out)]) == 0
+    assert main(['run', PACED_SCENARIO, *paced_line(duration), '--out', str(out)]) == 0
     return json.loads((out / 'summary.json').read_text())
 
 
@@ -287,7 +292,8 @@ def test_a_second_run_on_the_domain_is_refused_naming_the_first_which_stays_corr
     # naming it (exit 2); the first completes with the forces of the run alone.
     domain = str(BASE + 12)
     first = subprocess.Popen([sys.executable, '-m', 'catenary_sim', 'launch', PACED_SCENARIO, *PACED_LINE,
-                              '--real-time', '--domain', domain, '--transport', 'dds', '--out', str(tmp_path / 'first')],
+                              '--real-time', '--domain', domain, '--transport', 'dds',
+                              '--out', str(tmp_path / 'first')],
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
     while not (tmp_path / 'first').exists() and time.monotonic() < deadline:

@@ -180,7 +180,7 @@ def test_statics_of_an_endless_line_is_refused_in_a_line(tmp_path, capsys):
     path = tmp_path / 'endless.yaml'
     path.write_text(changed('spans', 'endless'))
     assert cli_status(['statics', '--scenario', str(path)]) == 2
-    assert capsys.readouterr().err == (f'catenary-sim: 1 error in seed_tgv:\n  - line.spans: endless; an endless line '
+    assert capsys.readouterr().err == ('catenary-sim: 1 error in seed_tgv:\n  - line.spans: endless; an endless line '
                                        'is run with a moving window only (statics and modal analysis need a line of '
                                        'so many spans)\n')
 

@@ -38,6 +38,7 @@ def test_a_paced_run_writes_its_bag_from_a_process_pinned_apart_from_the_loop(tm
     before = os.sched_getaffinity(0)
     monkeypatch.setattr(os, 'sched_getaffinity', lambda pid: {0, 1})      # as on a 2-core machine
     pinned: dict[int, set[int]] = {}
+    # the first pinning of each pid is kept (the loop's own is undone at the end of the run)
     monkeypatch.setattr(os, 'sched_setaffinity', lambda pid, cpus: pinned.setdefault(pid, set(cpus)))
     out = tmp_path / 'paced'
     assert main(['run', 'en50318_2002_like', '--spans', 'endless', '--duration', '0.3', '--real-time',
@@ -52,6 +53,7 @@ def test_a_paced_run_writes_its_bag_from_a_process_pinned_apart_from_the_loop(tm
 
 def test_pinning_follows_the_settings(monkeypatch):
     import os
+    from dataclasses import replace
 
     from catenary_sim.config import load_scenario
     from catenary_sim.simulation import RunSettings, cpu_split
@@ -59,10 +61,10 @@ def test_pinning_follows_the_settings(monkeypatch):
     monkeypatch.setattr(os, 'sched_getaffinity', lambda pid: {2, 3, 5})
     assert cpu_split(settings, real_time=False) == ('thread', None, None)
     assert cpu_split(settings, real_time=True) == ('process', 5, {2, 3})
-    assert cpu_split(settings.__class__(**{**vars(settings), 'pin_cpus': False}), True) == ('process', None, None)
-    thread = settings.__class__(**{**vars(settings), 'bag_writer': 'thread'})
+    assert cpu_split(replace(settings, pin_cpus=False), True) == ('process', None, None)
+    thread = replace(settings, bag_writer='thread')
     assert cpu_split(thread, True) == ('thread', None, None)                       # nothing apart to pin
-    assert cpu_split(settings.__class__(**{**vars(thread), 'pin_cpus': True}), True) == ('thread', 5, None)
+    assert cpu_split(replace(thread, pin_cpus=True), True) == ('thread', 5, None)
     monkeypatch.setattr(os, 'sched_getaffinity', lambda pid: {0})
     assert cpu_split(settings, real_time=True) == ('process', None, None)          # one CPU: not pinned
 
