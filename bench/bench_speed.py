@@ -1,7 +1,7 @@
 """Speed of the catenary: compiled sub-steps against the numpy reference, set-up, whole runs, compilation.
 
-For each case (a shipped scenario with its mesh, or SCENARIO:ELEMENT_LENGTH in m; central differences, 1 ms
-exchange step) it prints:
+For each case (a shipped scenario with its mesh, or SCENARIO:ELEMENT_LENGTH in m, or
+SCENARIO:ELEMENT_LENGTH:WIRE_ELEMENT; central differences, 1 ms exchange step) it prints:
 - µs per catenary sub-step of a whole ``CatenaryDynamics.advance`` (the kernel and the Python around it) with
   the compiled kernel and with the numpy reference, their ratio, and the kernel's own ns per DOF-step (its
   call over the sub-steps of an exchange step less the same call for none, over sub-steps and DOFs), best of
@@ -11,11 +11,10 @@ exchange step) it prints:
   without a recorder (the monolithic exchange loop), the recorder's share, and the real-time factor;
 - the first-call compilation of the kernel in a fresh process with an empty cache, and the cached load;
 - batched throughput (catenary_sim.batch): runs per minute of batches of 8 and 32 runs of a case, each
-  recorded, against the same run alone (``--batch-cases``; PantoCat's 0.125 m mesh is left out by default:
-  a batch of 8 takes about 8 minutes).
+  recorded, against the same run alone (``--batch-cases``).
 Each measurement runs in a fresh process.
 
-    python bench/bench_speed.py [--cases pantocat pantocat:0.25 ...] [--batch-cases en50318_2002_like ...]
+    python bench/bench_speed.py [--cases pantocat pantocat:0.125:beam ...] [--batch-cases en50318_2002_like ...]
 """
 from __future__ import annotations
 
@@ -43,11 +42,12 @@ EXCHANGES = 200
 
 
 def case_scenario(case: str) -> Scenario:
-    """A shipped scenario by name, or NAME:ELEMENT_LENGTH (m) for another mesh."""
-    name, _, length = case.partition(':')
-    scenario = load_scenario(name)
-    return with_values(scenario, {'model.element_length': f'{length} m'}, f'{length} m elements') if length \
-        else scenario
+    """A shipped scenario by name, or NAME:ELEMENT_LENGTH (m) for another mesh, NAME:ELEMENT_LENGTH:ELEMENT
+    for another wire element too (model.wire_element: beam, rotation_free, string)."""
+    name, length, element = (case.split(':') + ['', ''])[:3]
+    values = {**({'model.element_length': f'{length} m'} if length else {}),
+              **({'model.wire_element': element} if element else {})}
+    return with_values(load_scenario(name), values, case) if values else load_scenario(name)
 
 
 def best_of(call: Callable[[], None], count: int) -> float:
@@ -147,9 +147,10 @@ def fresh(what: str, name: str = '') -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--cases', nargs='*', default=['seed_tgv', 'pantocat', 'pantocat:0.25', 'en50318_2002_like'],
-                        help='shipped scenarios, or SCENARIO:ELEMENT_LENGTH (m) for another mesh')
-    parser.add_argument('--batch-cases', nargs='*', default=['seed_tgv', 'pantocat:0.25', 'en50318_2002_like'],
+    parser.add_argument('--cases', nargs='*', default=['seed_tgv', 'pantocat', 'pantocat:0.25:beam',
+                                                       'en50318_2002_like'],
+                        help='shipped scenarios, or SCENARIO:ELEMENT_LENGTH (m)[:WIRE_ELEMENT] for another mesh')
+    parser.add_argument('--batch-cases', nargs='*', default=['seed_tgv', 'pantocat', 'en50318_2002_like'],
                         help='cases whose batched throughput is measured')
     parser.add_argument('--batch-sizes', nargs='+', type=int, default=[8, 32])
     parser.add_argument('--one', nargs=2, help=argparse.SUPPRESS)

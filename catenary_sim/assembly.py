@@ -36,8 +36,14 @@ def assemble_wire(element: WireElement, x: Array, tension: float, bending_stiffn
 
     weight = element.load(-linear_mass * STANDARD_GRAVITY, length)
     gravity = np.bincount(element_dofs.ravel(), weights=weight.ravel(), minlength=size)
-    return WireMatrices(assemble(element.stiffness(tension, bending_stiffness, length)),
-                        assemble(element.mass(linear_mass, length, lumped)), gravity)
+    stiffness = assemble(element.stiffness(tension, bending_stiffness, length))
+    patches = element.bending_patches(bending_stiffness, length)
+    if patches is not None:      # one DOF per node: patch p spans nodes p, p + 1, p + 2
+        triples = np.arange(len(patches))[:, None] + np.arange(3)[None, :]
+        stiffness = stiffness + sp.csr_matrix((patches.ravel(), (np.repeat(triples, 3, axis=1).ravel(),
+                                                                 np.tile(triples, (1, 3)).ravel())),
+                                              shape=(size, size))
+    return WireMatrices(stiffness.tocsr(), assemble(element.mass(linear_mass, length, lumped)), gravity)
 
 
 def interpolation_matrix(element: WireElement, x: Array, points: Array, offset: int, size: int

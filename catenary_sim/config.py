@@ -20,7 +20,7 @@ import yaml
 from catenary_sim.input_limits import MAX_SOURCE_CHARACTERS, InputLimitError, cut, load_yaml, read_text, shown
 from catenary_sim.units import SI_UNIT, UnitError, to_si
 
-WIRE_ELEMENT_DOFS = {'beam': 2, 'string': 1}
+WIRE_ELEMENT_DOFS = {'beam': 2, 'string': 1, 'rotation_free': 1}
 """The wire elements a scenario's ``model.wire_element`` names, and their DOFs per node (catenary_sim.elements
 builds them). Here, so that reading a scenario needs neither the elements nor numba's kernels: ``ros2
 launch`` reads one under the system's Python, which has numpy and yaml but not numba."""
@@ -123,7 +123,8 @@ class Line:
 
 @dataclass(frozen=True)
 class Discretisation:
-    """FE choices: wire element ('beam' or 'string'), target element length (m), mass matrix kind."""
+    """FE choices: wire element ('beam', 'rotation_free' or 'string'), target element length (m), mass matrix
+    kind."""
 
     wire_element: str
     element_length: float
@@ -610,9 +611,9 @@ def parse_scenario(text: str, source: str = '<string>') -> Scenario:
     safety = _read_safety(top)
     top.close()
     if line is not None and discretisation is not None and line.anchors == 'clamped' \
-            and discretisation.wire_element == 'string':
-        errors.append("line.anchors: got 'clamped'; string wires have no rotations to clamp (expected 'pinned', "
-                      "or model.wire_element: beam)")
+            and discretisation.wire_element != 'beam':
+        errors.append(f"line.anchors: got 'clamped'; {discretisation.wire_element} wires have no rotations to "
+                      "clamp (expected 'pinned', or model.wire_element: beam)")
     if not errors:
         errors += _check_model_size(line, discretisation, droppers)  # type: ignore[arg-type]
     if errors:

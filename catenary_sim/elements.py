@@ -1,4 +1,5 @@
-"""Finite elements of a wire moving vertically: a tensioned string and a tensioned Euler-Bernoulli beam.
+"""Finite elements of a wire moving vertically: a tensioned string, a tensioned Euler-Bernoulli beam with
+rotational DOFs, and the same beam without them (rotation-free: bending from each node's discrete curvature).
 
 Each element type gives, for arrays of element lengths l (m), its element matrices stacked along the first
 axis and its work-equivalent load for a uniform line load q (N/m). Its shape functions (``shape_functions``)
@@ -35,6 +36,10 @@ class WireElement(Protocol):
     def load(self, line_load: float, length: Array) -> Array:
         """Work-equivalent nodal loads (n, k) of a uniform line load (N/m, upward positive)."""
 
+    def bending_patches(self, bending_stiffness: float, length: Array) -> Array | None:
+        """Bending stiffness (n − 1, 3, 3) in N/m on each three consecutive nodes (one DOF each), for an
+        element whose bending is not in its own matrices; None where it is (or where bending is ignored)."""
+
 
 def shape_functions(element: WireElement, xi: Array, length: Array) -> tuple[Array, Array]:
     """The element's shape functions (n, 2k) at local coordinates xi in [0, 1] of elements of the given
@@ -63,7 +68,33 @@ class StringElement:
     def load(self, line_load: float, length: Array) -> Array:
         return np.outer(line_load * length / 2, np.ones(2))
 
+    def bending_patches(self, bending_stiffness: float, length: Array) -> Array | None:
+        return None
+
     kind = STRING
+
+
+class RotationFreeBeamElement(StringElement):
+    """Euler-Bernoulli beam (EI) under tension T with one DOF per node (vertical displacement, m): the
+    string's two-node elements for tension, mass, load and shape functions, and the bending energy
+    ½ EI κ² from the discrete curvature κ at each interior node (the three-point second difference, on
+    unequal elements too), integrated over the node's half elements. Second-order accurate in h, as a
+    finite-difference beam; on a uniform mesh pinned at both ends its modes are exactly sin(nπx/L), at
+    ω² = [T (2/h)² sin²(θ/2) + EI (2/h)⁴ sin⁴(θ/2)] / ρ with θ = nπh/L (test_model).
+
+    With no rotations there is no rotational inertia to set the highest frequency: on fine meshes it is the
+    bending of a node against its neighbours, ω_max² ≈ (4T/h² + 16 EI/h⁴)/ρ, which at 0.125 m on PantoCat's
+    contact wire allows a central-difference step some 13× the lumped Hermite beam's. The end nodes carry no
+    curvature term: a free end moment, so the ends are pinned (no clamping: there is no rotation to hold).
+    """
+
+    dofs_per_node = WIRE_ELEMENT_DOFS['rotation_free']
+
+    def bending_patches(self, bending_stiffness: float, length: Array) -> Array | None:
+        before, after = length[:-1], length[1:]
+        tributary = (before + after) / 2
+        curvature = np.stack([1 / before, -(1 / before + 1 / after), 1 / after], axis=1) / tributary[:, None]
+        return (bending_stiffness * tributary)[:, None, None] * (curvature[:, :, None] * curvature[:, None, :])
 
 
 class BeamElement:
@@ -99,6 +130,9 @@ class BeamElement:
         q, l = line_load, length
         return np.stack([q * l / 2, q * l**2 / 12, q * l / 2, -q * l**2 / 12], axis=1)
 
+    def bending_patches(self, bending_stiffness: float, length: Array) -> Array | None:
+        return None
+
     kind = BEAM
 
     @staticmethod
@@ -108,5 +142,6 @@ class BeamElement:
         return length[:, None, None] ** (powers[:, None] + powers[None, :])[None]
 
 
-ELEMENTS: dict[str, WireElement] = {'string': StringElement(), 'beam': BeamElement()}
+ELEMENTS: dict[str, WireElement] = {'string': StringElement(), 'beam': BeamElement(),
+                                    'rotation_free': RotationFreeBeamElement()}
 """Element types by the name used in a scenario's ``model.wire_element``."""

@@ -15,10 +15,13 @@ line:
   anchors: pinned                # assumed: the benchmark's end condition is not given here; clamped is the other choice
 
 model:
-  wire_element: beam             # Euler-Bernoulli beams under tension (field practice, docs/DESIGN.md §2)
+  wire_element: rotation_free    # Euler-Bernoulli beams under tension without rotational DOFs (README "Mesh"):
+                                 # within 0.17 % of the Hermite beams (wire_element: beam) on every statistic at
+                                 # 0.0625 m, and 16x faster than them for the same accuracy
   element_length: 0.125 m        # converged (bench/mesh_convergence.py, README): the coarsest mesh with σ within 0.5 %
-                                 # and max/min within 1 % of the finest; 0.25 m misses on min (-1.40 %; σ -0.27 %,
-                                 # max -0.04 %) and rotary-inertia scaling x4 on 0.125 m too (min -1.34 %)
+                                 # and max/min within 1 % of the finest (0.0625 m): σ -0.29 %, max -0.11 %, min -0.52 %;
+                                 # 0.25 m misses (σ -2.17 %, min +3.29 %). Hermite beams need 0.125 m too, at a
+                                 # 0.029 ms step against this element's 0.333 ms on half the DOFs
   mass_matrix: lumped            # lumped (diagonal) for explicit time stepping
 
 contact_wire:

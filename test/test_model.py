@@ -8,7 +8,7 @@ import pytest
 import scipy.sparse.linalg as spla
 
 from catenary_sim.assembly import assemble_wire, interpolation_matrix
-from catenary_sim.elements import BeamElement, StringElement
+from catenary_sim.elements import BeamElement, RotationFreeBeamElement, StringElement
 from catenary_sim.config import ANCHORS
 from catenary_sim.mesh import CONTACT, build_mesh
 from catenary_sim.model import build_model
@@ -78,7 +78,65 @@ def test_beam_with_bending_converges_under_refinement():
     assert 0.99 * _string_exact(a) < values[-1] < _string_exact(a)
 
 
-@pytest.mark.parametrize('element', [StringElement(), BeamElement()])
+def _pinned_rotation_free_frequencies(nodes: int, modes: int) -> tuple[np.ndarray, float]:
+    """The lowest ``modes`` natural frequencies (rad/s) of PantoCat's contact wire, pinned over LENGTH on
+    ``nodes`` equal rotation-free elements, and the element length (m)."""
+    x = np.linspace(0.0, LENGTH, nodes)
+    wire = assemble_wire(RotationFreeBeamElement(), x, TENSION, 195.0, 1.35, lumped=True)
+    inner = slice(1, nodes - 1)
+    scale = 1 / np.sqrt(wire.mass.diagonal()[inner])
+    stiffness = wire.stiffness[inner, inner].toarray() * scale[:, None] * scale[None, :]
+    return np.sqrt(np.linalg.eigvalsh(stiffness)[:modes]), LENGTH / (nodes - 1)
+
+
+def test_rotation_free_beam_modes_are_the_discrete_exact_ones_and_converge_at_second_order():
+    # A pinned, tensioned Euler-Bernoulli beam has ω_n = k_n √((T + EI k_n²)/ρ), k_n = nπ/L. The
+    # rotation-free element's modes on a uniform mesh are exactly sin(nπx/L) with its discrete dispersion
+    # (RotationFreeBeamElement): equal to it to round-off (1e-10 relative: eigvalsh on a matrix of about
+    # 10³ rows, whose condition is 10⁶), and they approach the continuum at second order: halving h must
+    # cut each error by 4 (3.9–4.1: the next term is O(h⁴), 0.1 % of the first at these meshes).
+    n = np.arange(1, 6)
+    errors = []
+    for nodes in (121, 241, 481):
+        computed, h = _pinned_rotation_free_frequencies(nodes, len(n))
+        theta = n * np.pi * h / LENGTH
+        discrete = np.sqrt((TENSION * (2 / h * np.sin(theta / 2)) ** 2
+                            + 195.0 * (2 / h * np.sin(theta / 2)) ** 4) / 1.35)
+        np.testing.assert_allclose(computed, discrete, rtol=1e-10)
+        k = n * np.pi / LENGTH
+        errors.append(np.abs(computed / (k * np.sqrt((TENSION + 195.0 * k**2) / 1.35)) - 1))
+    for coarse, fine in zip(errors[:-1], errors[1:]):
+        np.testing.assert_allclose(coarse / fine, 4.0, rtol=0.025)
+
+
+def test_rotation_free_curvature_is_exact_for_quadratics_on_unequal_elements():
+    # The three-point second difference is exact for any quadratic on any spacing: a straight line (rigid
+    # motion or rotation) stores no bending energy, and w = c x²/2 stores ½ EI c² over every interior node's
+    # half elements, L − (h_first + h_last)/2. With T = 0 the stiffness is the bending alone. Its entries are
+    # about EI/h³ ≈ 10⁵ N/m and a node's sum cancels them 10⁷-fold here, so round-off allows 1e-9 N on the
+    # line's forces (measured 1e-10) and 1e-6 on the energy (measured 1.1e-8).
+    x = np.cumsum(np.r_[0.0, np.random.default_rng(3).uniform(0.1, 0.4, 200)])
+    bending = assemble_wire(RotationFreeBeamElement(), x, 0.0, 195.0, 1.35, lumped=True).stiffness
+    assert np.abs(bending @ (0.3 + 0.02 * x)).max() < 1e-9
+    c = 1e-3
+    energy = 0.5 * (c * x**2 / 2) @ (bending @ (c * x**2 / 2))
+    covered = x[-1] - x[0] - (x[1] - x[0] + x[-1] - x[-2]) / 2
+    assert energy == pytest.approx(0.5 * 195.0 * c**2 * covered, rel=1e-6)
+
+
+def test_rotation_free_beam_converges_to_the_hermite_beam():
+    # Two discretisations of one tensioned beam: under a point force the rotation-free deflection must
+    # converge to the Hermite beam's once the mesh resolves the bending layer √(EI/T) ≈ 0.1 m at the load
+    # (from 0.25 m on: the differences shrink 2.1×, 3.2× per halving, towards its second order) and lie
+    # within 0.01 % of it at 1/32 m (measured 0.004 %; 0.13 % at 0.25 m).
+    a = 30.0
+    values = [_pinned_wire_deflection(RotationFreeBeamElement(), n, 195.0, a) for n in (241, 481, 961, 1921)]
+    differences = np.abs(np.diff(values))
+    assert all(coarse / fine > 1.5 for coarse, fine in zip(differences[:-1], differences[1:]))
+    assert values[-1] == pytest.approx(_pinned_wire_deflection(BeamElement(), 1921, 195.0, a), rel=1e-4)
+
+
+@pytest.mark.parametrize('element', [StringElement(), BeamElement(), RotationFreeBeamElement()])
 def test_shape_functions_reproduce_rigid_motion(element):
     # A uniform vertical translation must be read back exactly at any point (partition of unity): round-off.
     x = np.linspace(0.0, 10.0, 11)
@@ -158,14 +216,15 @@ def test_anchor_condition_holds_the_wire_ends(scenarios):
     assert 0.5 * uplift['pinned'] < uplift['clamped'] < uplift['pinned']
 
 
-def test_rotary_inertia_scaling_scales_only_the_rotational_masses(scenarios, models):
+def test_rotary_inertia_scaling_scales_only_the_rotational_masses(scenarios):
     # The factor multiplies the beams' rotational lumped masses (ρl³/78 per node pair) and nothing else, so
     # the line's translational mass is unchanged (to round-off) and the highest frequency, set by the
-    # rotations, falls (pantocat: 4 397 → 2 199 rad/s with a factor 4, measured).
+    # rotations, falls (pantocat on 0.25 m beams: 4 397 → 2 199 rad/s with a factor 4, measured).
     from catenary_sim.config import with_values
     from catenary_sim.steppers import SecondOrderSystem
-    base = models['pantocat']
-    scaled = build_model(with_values(scenarios['pantocat'], {'model.rotary_inertia_scale': 4}))
+    beams = with_values(scenarios['pantocat'], {'model.wire_element': 'beam', 'model.element_length': '0.25 m'})
+    base = build_model(beams)
+    scaled = build_model(with_values(beams, {'model.rotary_inertia_scale': 4}))
     rotations = base.dofs(CONTACT, np.arange(len(base.mesh.x)), component=1)
     translations = base.dofs(CONTACT, np.arange(len(base.mesh.x)))
     assert np.allclose(scaled.mass_full.diagonal()[rotations], 4 * base.mass_full.diagonal()[rotations], rtol=1e-15)

@@ -23,15 +23,17 @@ from catenary_sim.window import WindowError, minimum_spans, wire_end_reflection,
 from conftest import cli_status, on_mesh
 
 
+@pytest.mark.parametrize('element', ['beam', 'rotation_free'])
 @pytest.mark.parametrize('frequency', [5.0, 20.0])
-def test_a_cut_end_absorbs_a_wave_pulse_and_an_anchor_returns_it(scenarios, frequency):
-    # PantoCat's contact wire as a tensioned beam on 0.25 m elements, a Ricker pulse of force sent towards
-    # the end. The bound: at most 5 % of the pulse comes back from a cut end (measured: 3.6 % at
-    # 5 Hz, 0.9 % at 20 Hz; what returns is the bending part, which the string's dashpot does not match);
-    # an anchor returns all of it (measured 1.00 and 1.08: the inverted echo, plus the bending's).
-    wire, beam = scenarios['pantocat'].contact_wire, ELEMENTS['beam']
-    assert wire_end_reflection(wire, beam, 0.25, frequency) <= 0.05
-    assert wire_end_reflection(wire, beam, 0.25, frequency, 'fixed') >= 0.9
+def test_a_cut_end_absorbs_a_wave_pulse_and_an_anchor_returns_it(scenarios, frequency, element):
+    # PantoCat's contact wire as a tensioned beam on 0.25 m elements (Hermite or rotation-free), a Ricker
+    # pulse of force sent towards the end. The bound: at most 5 % of the pulse comes back from a cut
+    # end (measured: 3.6 % at 5 Hz for both, 0.9 % and 0.7 % at 20 Hz; what returns is the bending part,
+    # which the string's dashpot does not match; on 0.125 m 0.03 % and 0.4 %); an anchor returns all of it
+    # (measured 1.00 and 1.04–1.08: the inverted echo, plus the bending's).
+    wire = scenarios['pantocat'].contact_wire
+    assert wire_end_reflection(wire, ELEMENTS[element], 0.25, frequency) <= 0.05
+    assert wire_end_reflection(wire, ELEMENTS[element], 0.25, frequency, 'fixed') >= 0.9
 
 
 def _window_run(scenario, settings, steps):
