@@ -6,6 +6,7 @@ import pytest
 
 from catenary_sim.analytic import rigid_wire_critical_speed
 from catenary_sim.config import Pantograph, with_values
+from catenary_sim.model import build_model
 from catenary_sim.pantograph import PantographDynamics
 from catenary_sim.runner import run_in_process
 from catenary_sim.simulation import RunSettings
@@ -65,9 +66,10 @@ def test_mean_contact_force_equals_the_static_uplift(scenarios, tmp_path):
 @pytest.fixture(scope='module')
 def pantocat_runs(scenarios, tmp_path_factory):
     """PantoCat at 320 km/h with both steppers from the same start, two spans before the window, on 0.5 m
-    elements (a comparison of the numerics: the shorter run-in and the coarser mesh than the shipped 0.125 m
-    keep Newmark's run to about 30 s; the figures below were measured on this mesh)."""
-    scenario = with_values(scenarios['pantocat'], {'model.element_length': '0.5 m'}, '0.5 m elements')
+    Hermite beams (a comparison of the numerics: the shorter run-in and the coarser mesh than the shipped
+    0.125 m keep Newmark's run to about 30 s; the figures below were measured on this mesh)."""
+    scenario = with_values(scenarios['pantocat'], {'model.element_length': '0.5 m', 'model.wire_element': 'beam'},
+                           '0.5 m beams')
     folder = tmp_path_factory.mktemp('pantocat')
     return {stepper: run_in_process(scenario, RunSettings.from_scenario(scenario, stepper=stepper, start=385.0),
                                     folder / stepper).summary['pantographs'][0]
@@ -122,14 +124,17 @@ def test_the_wire_rate_is_the_derivative_along_the_moving_contact_point(models):
         assert abs(rate) > 1e-4      # not a trivial zero: the sag between droppers slopes
 
 
-def test_the_wire_rate_follows_the_heights_of_a_loaded_moving_point(models):
+def test_the_wire_rate_follows_the_heights_of_a_loaded_moving_point(scenarios):
     # under a varying force moving at 80 m/s, step 10 µs: the rate handed to a pantograph equals the central
-    # difference in time of the heights it is handed (the beam wire is C¹, so crossing elements does not
-    # matter). Measured 4e-5 of the rate's RMS; asserted 1e-3 (O(Δt²) of a scheme whose velocity is itself
-    # second order). The wire's own vertical velocity alone misses by the order of the rate itself.
+    # difference in time of the heights it is handed (Hermite beams are C¹, so crossing elements does not
+    # matter; the rotation-free and string wires are read linearly, C⁰, and their rate jumps by V times the
+    # slope's kink at each node: 5 % of the rate's RMS here). Measured 4e-5 of the rate's RMS; asserted 1e-3
+    # (O(Δt²) of a scheme whose velocity is itself second order). The wire's own vertical velocity alone
+    # misses by the order of the rate itself.
     from catenary_sim.dynamics import CatenaryDynamics
     speed, dt, start = 80.0, 1e-5, 150.0
-    dynamics = CatenaryDynamics(models['pantocat'], 'central-difference', dt, speed)
+    beams = build_model(with_values(scenarios['pantocat'], {'model.wire_element': 'beam'}, 'Hermite beams'))
+    dynamics = CatenaryDynamics(beams, 'central-difference', dt, speed)
     dynamics.start(np.array([start]), np.array([150.0]))
     heights, rates, material = [], [], []
     for k in range(1500):

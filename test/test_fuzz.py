@@ -296,7 +296,7 @@ def test_a_run_beyond_the_memory_estimate_is_refused(scenarios):
     assert check_settings(pantocat, settings) == []
     many = dataclasses.replace(settings, pantographs=8, spacing=10.0)
     problem, = check_settings(pantocat, many)
-    assert problem.startswith('memory: 3.52e+04 DOFs and 1050006 kept steps of 8 pantographs need about 8.15 GiB')
+    assert problem.startswith('memory: 1.76e+04 DOFs and 1050006 kept steps of 8 pantographs need about 8.08 GiB')
     assert f'limited to {MAX_RUN_MEMORY / 2**30:g} GiB (MAX_RUN_MEMORY)' in problem
 
 

@@ -90,15 +90,16 @@ def test_a_window_as_long_as_the_line_runs_as_the_whole_line(scenarios):
 # The default window (6 spans) against the whole line, the issue's rule: Fm within 0.5 %, σ within 2 %, max
 # and min within 3 %, the uplift at the supports within 3 %. Measured on the shipped meshes
 # (bench/bench_window.py; Fm / σ / max / min / uplift): EN 250 km/h +0.02 / +0.06 / +0.00 / −0.00 / −0.29 %,
-# EN 300 km/h 0.00 everywhere; PantoCat 320 km/h −0.04 / −0.32 / −0.09 / −0.10 / −0.04 %, here on its 0.5 m mesh
-# (its 0.125 m whole-line run takes 100 s). The bound is the rule itself: the default must keep it.
+# EN 300 km/h 0.00 everywhere; PantoCat 320 km/h −0.03 / −0.33 / −0.09 / −0.26 / −0.06 % (0.9.0's rotation-free
+# beams; 0.8.0's Hermite beams: −0.04 / −0.32 / −0.09 / −0.10 / −0.04 %). The bound is the rule itself: the
+# default must keep it.
 RULE = {'mean_N': 0.005, 'std_N': 0.02, 'max_N': 0.03, 'min_N': 0.03, 'max_uplift_mm': 0.03}
 
 
 @pytest.mark.parametrize('case', ['en50318_2002_like:250', 'en50318_2002_like:300', 'pantocat:320'])
 def test_the_default_window_keeps_the_whole_lines_statistics(scenarios, case, tmp_path):
     name, speed = case.split(':')
-    scenario = scenarios[name] if name != 'pantocat' else on_mesh(scenarios[name], '0.5 m')
+    scenario = scenarios[name]
     settings = RunSettings.from_scenario(scenario, speed=float(speed) * KMH, safety_limits=False)
     windowed = with_values(scenario, {'line.window_spans': DEFAULT_WINDOW_SPANS})
     results = [run_in_process(s, settings, tmp_path / label).summary['pantographs'][0]
