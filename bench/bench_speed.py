@@ -6,7 +6,9 @@ SCENARIO:ELEMENT_LENGTH:WIRE_ELEMENT; central differences, 1 ms exchange step) i
   the compiled kernel and with the numpy reference, their ratio, and the kernel's own ns per DOF-step (its
   call over the sub-steps of an exchange step less the same call for none, over sub-steps and DOFs), best of
   several repeats;
-- set-up time (model, form finding, stable step, static start) as a run reports it;
+- set-up time (model, form finding, stable step, static start) as a run reports it (a fresh process: numba's
+  first load of its cached kernels included), and in a process that has set one up before (a sweep's
+  worker, a batch, a node's later runs);
 - the whole run's wall time recorded to a bag (lock-stepped in-process nodes, ``catenary-sim run``) and
   without a recorder (the monolithic exchange loop), the recorder's share, and the real-time factor;
 - the first-call compilation of the kernel in a fresh process with an empty cache, and the cached load;
@@ -103,6 +105,21 @@ def whole_run(case: str, record: bool) -> dict:
             'steps': side.steps}
 
 
+def warm_setup(case: str) -> dict:
+    """The set-up (model, form finding, stable step, static start: ``CatenarySide``) in s of a run in a
+    process that has already set one up (numba's kernels loaded, as in a sweep's worker or a batch after its
+    first run), best of three; and the first set-up of the process (the case itself)."""
+    scenario = case_scenario(case)
+    settings = RunSettings.from_scenario(scenario, safety_limits=False)
+
+    def setup() -> float:
+        began = time.perf_counter()
+        CatenarySide(build_model(scenario), settings)
+        return time.perf_counter() - began
+    first = setup()
+    return {'first_s': first, 'warm_s': min(setup() for _ in range(3))}
+
+
 def batch_throughput(case: str, runs: int) -> dict:
     """Runs per minute of a batch of ``runs`` recorded runs of the case (its own settings)."""
     scenario = case_scenario(case)
@@ -136,6 +153,7 @@ def measure(what: str, name: str) -> dict:
         return batch_throughput(name, int(what.removeprefix('batch')))
     return {'kernel': lambda: substep_cost(name, True), 'reference': lambda: substep_cost(name, False),
             'recorded': lambda: whole_run(name, True), 'bare': lambda: whole_run(name, False),
+            'setup': lambda: warm_setup(name),
             'compilation': compilation}[what]()
 
 
@@ -162,16 +180,18 @@ def main() -> None:
     print(f"kernel compilation: {c['first_call_empty_cache_s']:.2f} s with an empty cache, "
           f"{c['first_call_cached_s'] * 1e3:.1f} ms from the cache (imports {c['import_s']:.2f} s)")
     print('| case | DOFs | sub-steps / ms | compiled [µs/sub-step] | reference [µs] | ratio | kernel [ns per DOF-step] | '
-          'set-up [s] | run + bag [s] | run, no recorder [s] | recorder share | real-time factor |')
-    print('|---|---|---|---|---|---|---|---|---|---|---|---|')
+          'set-up [s] | set-up, warm process [s] | run + bag [s] | run, no recorder [s] | recorder share | '
+          'real-time factor |')
+    print('|---|---|---|---|---|---|---|---|---|---|---|---|---|')
     for name in args.cases:
         kernel, reference = fresh('kernel', name), fresh('reference', name)
-        recorded, bare = fresh('recorded', name), fresh('bare', name)
+        recorded, bare, setup = fresh('recorded', name), fresh('bare', name), fresh('setup', name)
         share = (recorded['wall_s'] - recorded['setup_s']) / (bare['wall_s'] - bare['setup_s']) - 1
         factor = recorded['simulated_s'] / (recorded['wall_s'] - recorded['setup_s'])
         print(f"| {name} | {kernel['dofs']} | {kernel['substeps']} | {kernel['us']:.1f} | {reference['us']:.1f} | "
               f"{reference['us'] / kernel['us']:.1f} | {kernel['kernel_ns_per_dof_step']:.2f} | "
-              f"{recorded['setup_s']:.2f} | {recorded['wall_s']:.2f} | {bare['wall_s']:.2f} | {share:+.0%} | "
+              f"{recorded['setup_s']:.2f} | {setup['warm_s']:.3f} | {recorded['wall_s']:.2f} | {bare['wall_s']:.2f} | "
+              f"{share:+.0%} | "
               f"{factor:.2f} |", flush=True)
     if not args.batch_cases:
         return
