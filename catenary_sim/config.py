@@ -588,8 +588,9 @@ def _read_safety(top: _Section) -> SafetyLimits | None:
 
 def parse_scenario(text: str, source: str = '<string>') -> Scenario:
     """Parse and validate a scenario from YAML text; raise ConfigError listing every problem found. The text
-    is read within the limits of catenary_sim.input_limits, and the model it implies is checked against
-    MAX_DOFS before anything is built."""
+    is read within the limits of catenary_sim.input_limits, and the model its runs build (the moving window
+    where it has one) is checked against MAX_DOFS before anything is built (a whole line that statics or
+    modal analysis would assemble is checked when it is: catenary_sim.model.build_model)."""
     try:
         data = load_yaml(text)
     except InputLimitError as problem:
@@ -615,7 +616,7 @@ def parse_scenario(text: str, source: str = '<string>') -> Scenario:
         errors.append(f"line.anchors: got 'clamped'; {discretisation.wire_element} wires have no rotations to "
                       "clamp (expected 'pinned', or model.wire_element: beam)")
     if not errors:
-        errors += _check_model_size(line, discretisation, droppers)  # type: ignore[arg-type]
+        errors += model_size_problem(line, discretisation, droppers, integrated_spans(line))  # type: ignore[arg-type]
     if errors:
         raise ConfigError(source, errors)
     return Scenario(name, description, line, discretisation, contact_wire, messenger_wire,  # type: ignore
@@ -640,20 +641,22 @@ def _elements_between(a: float, b: float, element_length: float) -> float:
 
 
 def integrated_spans(line: Line) -> int:
-    """The spans a model of the line holds at most: the whole line (statics and modal analysis assemble it
-    whole), or an endless line's window."""
-    return line.spans if line.spans is not None else line.window_spans  # type: ignore[return-value]
+    """The spans a dynamic run's model of the line holds: its moving window where it has one shorter than
+    the line (a line of any length, or an endless one, runs in a window), else the whole line."""
+    if line.spans is None:
+        return line.window_spans  # type: ignore[return-value]
+    return min(line.spans, line.window_spans) if line.window_spans is not None else line.spans
 
 
-def _check_model_size(line: Line, discretisation: Discretisation, droppers: Droppers) -> list[str]:
-    """The problem (a sentence, in a list) of a model beyond MAX_DOFS, naming what sets its size."""
-    spans = integrated_spans(line)
+def model_size_problem(line: Line, discretisation: Discretisation, droppers: Droppers, spans: int) -> list[str]:
+    """The problem (a sentence, in a list) of a model of ``spans`` spans beyond MAX_DOFS, naming what sets
+    its size; none within it."""
     dofs = model_dofs(line, discretisation, droppers, spans)
     if dofs <= MAX_DOFS:
         return []
     return [f'model.element_length: {discretisation.element_length:.3g} m on {spans} spans of '
             f'{line.span_length:.3g} m makes {dofs:.3g} DOFs; a model is limited to {MAX_DOFS} DOFs '
-            '(MAX_DOFS): a longer element_length, fewer spans or line.window_spans with spans: endless']
+            '(MAX_DOFS): a longer element_length, fewer spans or a moving window (line.window_spans)']
 
 
 def scenario_path(name_or_path: str | Path) -> Path:

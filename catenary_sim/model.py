@@ -23,7 +23,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from catenary_sim.assembly import Springs, assemble_wire, interpolation_matrix, point_masses
-from catenary_sim.config import ConfigError, Scenario
+from catenary_sim.config import ConfigError, Scenario, model_size_problem
 from catenary_sim.elements import ELEMENTS, WireElement
 from catenary_sim.formfinding import Form, find_form
 from catenary_sim.input_limits import cut
@@ -136,6 +136,8 @@ def build_model(scenario: Scenario, window_spans: int | None = None) -> Catenary
     if window_spans is None and line.endless:
         raise ConfigError(cut(scenario.name), ['line.spans: endless; an endless line is run with a moving window only '
                                           '(statics and modal analysis need a line of so many spans)'])
+    if problem := model_size_problem(line, disc, drop, window_spans or line.spans):   # a windowed line, whole
+        raise ConfigError(cut(scenario.name), problem)
     cut_ends = window_spans is not None
     mesh = build_mesh(line.span_length, window_spans or line.spans, drop.positions_in_span, disc.element_length,
                       cut_ends)

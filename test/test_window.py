@@ -188,6 +188,17 @@ def test_an_endless_line_has_no_whole_line_to_assemble(scenarios, capsys):
         build_model(endless)
 
 
+def test_a_line_too_long_to_assemble_whole_runs_in_its_window(scenarios, capsys):
+    # PantoCat over 2 000 spans (110 km) is 1.76e6 DOFs whole, beyond MAX_DOFS (1e6): 0.8.0 refused the
+    # scenario, so a finite line of that length could not run in a window at all (only an endless one could).
+    # A run integrates the window, 5 282 DOFs (the 6-span window's count, as on the 20-span line); what would
+    # assemble the whole line (statics) is refused, naming the limit, before anything is built.
+    scenario = with_values(scenarios['pantocat'], {'line.spans': 2000, 'line.window_spans': 6}, '2 000 spans')
+    assert build_model(scenario, window_spans(scenario.line)).n_dofs == 5282
+    with pytest.raises(ConfigError, match=r'on 2000 spans of 55 m makes 1\.76e\+06 DOFs; .*\(MAX_DOFS\)'):
+        build_model(scenario)
+
+
 def test_a_launch_gives_every_node_the_window_and_the_line(tmp_path):
     # The nodes of `catenary-sim launch` each load the scenario: each gets the options that change it.
     from catenary_sim.cli import build_parser
