@@ -178,10 +178,9 @@ class BagRecorder:
             self._batch = []
 
     def _drain(self) -> None:
-        store = m.typestore()
         while (batch := self._queue.get()) is not None:
             for topic, msgtype, message, stamp in batch:
-                if not self._bag.write(topic, msgtype, stamp, store.serialize_cdr(message, msgtype)):
+                if not self._bag.write(topic, msgtype, stamp, m.serialize(message, msgtype)):
                     break               # the storage failed: nothing more goes in (BagFile)
 
     def close(self) -> None:
@@ -225,7 +224,6 @@ class ProcessBagRecorder:
         """Start the writer (on ``cpus``, where given) and wait until it has opened the bag (RecordingError
         if it cannot)."""
         self.directory = Path(directory)
-        self._store = m.typestore()
         self._batch: list[tuple[str, str, int, bytes]] = []
         self._status = b''
         self._cut = False
@@ -259,7 +257,7 @@ class ProcessBagRecorder:
                 self._reported = True
                 raise RecordingError(self._problem)
             return
-        self._batch.append((topic, msgtype, stamp_ns, bytes(self._store.serialize_cdr(message, msgtype))))
+        self._batch.append((topic, msgtype, stamp_ns, m.serialize(message, msgtype)))
         self.count += 1
         if len(self._batch) >= BATCH:
             self._flush()

@@ -43,3 +43,48 @@ def test_the_built_ros_interfaces_have_the_same_fields():
         ros_class = getattr(module, name.rsplit('/', 1)[1])
         _, definition = m.typestore().fielddefs[name]
         assert list(ros_class.get_fields_and_field_types()) == [field for field, _ in definition]
+
+
+def _random_messages(rng) -> list[tuple[object, str]]:
+    """Messages of every fixed layout with random values: frame ids of every length modulo 8 (the padding
+    after the header's string), steps up to 2⁶⁴ − 1, stamps up to 2³¹ s, signed and special floats, sequences
+    of 1 to 40 values."""
+    specials = [0.0, -0.0, float('nan'), float('inf'), -1e300, 5e-324]
+    messages = []
+    for length in range(17):
+        frame = ''.join(rng.choice(list('abcxyz_0123456789'), length))
+        stamp = int(rng.integers(0, 2**31)) * 1_000_000_000 + int(rng.integers(0, 10**9))
+        step = int(rng.integers(0, 2**63)) * 2 + int(rng.integers(0, 2))
+        value = lambda: float(rng.choice(specials)) if rng.random() < 0.3 else float(rng.normal(0, 1e3))
+        messages += [
+            (m.message_class(m.UPLIFT)(header=m.header(stamp, frame), step=step, position=value(),
+                                       height=value(), velocity=value()), m.UPLIFT),
+            (m.message_class(m.CONTACT_FORCE)(header=m.header(stamp, frame), step=step, force=value(),
+                                              in_contact=bool(rng.integers(0, 2)), head_height=value(),
+                                              head_velocity=value()), m.CONTACT_FORCE),
+            (m.message_class(m.CATENARY_STATE)(header=m.header(stamp, frame), step=step,
+                                               position=rng.normal(0, 100, rng.integers(1, 40)),
+                                               uplift=rng.normal(0, 0.1, rng.integers(1, 40))), m.CATENARY_STATE),
+            (m.message_class(m.CLOCK)(clock=m.stamp(stamp)), m.CLOCK)]
+    return messages
+
+
+def test_the_fixed_layouts_are_rosbags_bytes_bit_for_bit():
+    # messages.serialize writes the messages of every exchange step by fixed layouts, for speed; every bag,
+    # DDS sample and ROS 2 message must still be exactly what rosbags' own serialiser makes of it (and what
+    # it reads back: the same bytes), with no tolerance: a single byte off is a different message.
+    import numpy as np
+    for message, msgtype in _random_messages(np.random.default_rng(12)):
+        expected = bytes(m.typestore().serialize_cdr(message, msgtype))
+        assert m.serialize(message, msgtype) == expected, (msgtype, message)
+
+
+def test_what_has_no_fixed_layout_is_serialised_by_rosbags():
+    # an empty sequence (whose alignment rosbags decides) and every other message type take rosbags' path
+    import numpy as np
+    empty = m.message_class(m.CATENARY_STATE)(header=m.header(5, 'catenary'), step=1, position=np.zeros(0),
+                                              uplift=np.zeros(0))
+    hold = m.message_class(m.SAFE_HOLD)(header=m.header(5, 'catenary'), step=1, source='catenary',
+                                        cause='limit', reason='contact force beyond the limit')
+    for message, msgtype in ((empty, m.CATENARY_STATE), (hold, m.SAFE_HOLD)):
+        assert m.serialize(message, msgtype) == bytes(m.typestore().serialize_cdr(message, msgtype))

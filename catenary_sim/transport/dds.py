@@ -99,9 +99,9 @@ class DdsTypes:
 
 
 def write_cdr(writer: DataWriter, message: Any, msgtype: str) -> None:
-    """Publish a rosbags message on a Cyclone writer of its type, serialised by rosbags (padded to 4 bytes,
-    as DataWriter.write pads its own)."""
-    data = bytes(m.typestore().serialize_cdr(message, msgtype))
+    """Publish a rosbags message on a Cyclone writer of its type, serialised as rosbags does
+    (messages.serialize; padded to 4 bytes, as DataWriter.write pads its own)."""
+    data = m.serialize(message, msgtype)
     status = ddspy_write(writer._ref, data + bytes(-len(data) % 4))
     if status < 0:
         raise DDSException(status, f'Occurred while writing {msgtype}')

@@ -108,8 +108,7 @@ class RclpyTransport:
         if self.participant is None:   # the graph lists a node's own publisher as soon as it is made
             new = self._publisher_gids(topic) - before
             self.participant = participant_of(new.pop()) if len(new) == 1 else None
-        store = m.typestore()
-        return lambda message: publisher.publish(bytes(store.serialize_cdr(message, msgtype)))
+        return lambda message: publisher.publish(m.serialize(message, msgtype))
 
     def subscribe(self, topic: str, msgtype: str, callback: Callback, lossless: bool = False) -> None:
         self._subscribe(topic, msgtype, lambda message, subscription: callback(message), lossless)
