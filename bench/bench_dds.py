@@ -3,9 +3,9 @@
 Each case starts a catenary_node and a pantograph_node process and reads the catenary's summary.json:
 exchanges per second (offline, as fast as possible) or deadline misses (real time, paced at 1 kHz), and the
 loop latency (uplift published → answer in) p50 / p99 / max. The catenary steps the full model inside each
-exchange. First, the cost of one message's serialisation and its reading back: rosbags' CDR (what the transport
-sends) against cyclonedds' own IDL serialisation (what DataWriter.write would do, after converting the
-message to its IDL class).
+exchange. First, the cost of one message's serialisation and its reading back: the fixed layouts of
+messages.serialize (what the transport sends), rosbags' CDR (the same bytes) and cyclonedds' own IDL
+serialisation (what DataWriter.write would do, after converting the message to its IDL class).
 
     python bench/bench_dds.py [--quick] [--messages-only]
 """
@@ -54,11 +54,12 @@ def serialisation_costs() -> None:
 
     def cost(call) -> float:
         return min(timeit.repeat(call, number=2000, repeat=5)) / 2000 * 1e6
-    print(f"{'message':<32}{'rosbags write':>14}{'read':>8}{'IDL write':>11}{'read':>8}  [µs]")
+    print(f"{'message':<32}{'fixed layout write':>19}{'rosbags write':>14}{'read':>8}{'IDL write':>11}{'read':>8}  [µs]")
     for msgtype, message in examples.items():
         cdr = bytes(store.serialize_cdr(message, msgtype))
         sample = idl(msgtype).deserialize(cdr + bytes(-len(cdr) % 4))
-        print(f"{msgtype:<32}{cost(lambda: store.serialize_cdr(message, msgtype)):14.1f}"
+        print(f"{msgtype:<32}{cost(lambda: m.serialize(message, msgtype)):19.1f}"
+              f"{cost(lambda: store.serialize_cdr(message, msgtype)):14.1f}"
               f"{cost(lambda: store.deserialize_cdr(cdr, msgtype)):8.1f}{cost(sample.serialize):11.1f}"
               f"{cost(lambda: idl(msgtype).deserialize(cdr)):8.1f}", flush=True)
 

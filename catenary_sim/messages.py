@@ -109,8 +109,8 @@ _FIXED_LAYOUTS = {
     CATENARY_STATE: _state,
     CLOCK: lambda c: struct.pack('<4siI', ENCAPSULATION, c.clock.sec, c.clock.nanosec),
 }
-"""The messages of every exchange step, serialised by their fixed layouts (about 1 µs each, where rosbags'
-generated code takes 7–11 µs: bench/bench_dds.py --messages-only)."""
+"""The messages of every exchange step, serialised by their fixed layouts (0.5–3.3 µs each, where rosbags'
+generated code takes 3–10 µs: bench/bench_dds.py --messages-only)."""
 
 
 def serialize(message: Any, msgtype: str) -> bytes:
