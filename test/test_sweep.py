@@ -3,6 +3,7 @@ clusters (a local one, and a scheduler with two workers started here on loopback
 mid-sweep and a Ctrl-C'd sweep resumed."""
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import os
@@ -188,6 +189,16 @@ def test_resume_refuses_another_sweeps_folder(tmp_path, capsys):
     assert 'add --resume' in capsys.readouterr().err
 
 
+def _scheduler_address(address_file: Path, deadline: float) -> str:
+    """The address in a scheduler file once it is whole: the scheduler creates the file, then writes it, and
+    a read between the two found it empty (a CI run's JSONDecodeError)."""
+    while time.monotonic() < deadline:
+        with contextlib.suppress(FileNotFoundError, json.JSONDecodeError, KeyError):
+            return json.loads(address_file.read_text())['address']
+        time.sleep(0.2)
+    raise TimeoutError(f'{address_file}: no scheduler address in 60 s')
+
+
 @pytest.fixture
 def scheduler(tmp_path):
     """A ``dask scheduler`` and two ``dask worker`` processes (one thread each) on loopback."""
@@ -196,10 +207,7 @@ def scheduler(tmp_path):
     processes = [subprocess.Popen([dask, 'scheduler', '--host', '127.0.0.1', '--port', '0', '--no-dashboard',
                                    '--scheduler-file', str(address_file)],
                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=ENV)]
-    deadline = time.monotonic() + 60
-    while not address_file.exists() and time.monotonic() < deadline:
-        time.sleep(0.2)
-    address = json.loads(address_file.read_text())['address']
+    address = _scheduler_address(address_file, time.monotonic() + 60)
     workers = [subprocess.Popen([dask, 'worker', address, '--nthreads', '1', '--no-nanny', '--host', '127.0.0.1',
                                  '--no-dashboard'],
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=ENV) for _ in range(2)]
