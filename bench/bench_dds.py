@@ -54,7 +54,8 @@ def serialisation_costs() -> None:
 
     def cost(call) -> float:
         return min(timeit.repeat(call, number=2000, repeat=5)) / 2000 * 1e6
-    print(f"{'message':<32}{'fixed layout write':>19}{'rosbags write':>14}{'read':>8}{'IDL write':>11}{'read':>8}  [µs]")
+    print(f"{'message':<32}{'fixed layout write':>19}{'rosbags write':>14}{'read':>8}{'IDL write':>11}"
+          f"{'read':>8}  [µs]")
     for msgtype, message in examples.items():
         cdr = bytes(store.serialize_cdr(message, msgtype))
         sample = idl(msgtype).deserialize(cdr + bytes(-len(cdr) % 4))

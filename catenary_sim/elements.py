@@ -85,8 +85,10 @@ class RotationFreeBeamElement(StringElement):
     With no rotations there is no rotational inertia to set the highest frequency: on fine meshes it is the
     bending of a node against its neighbours, ω_max² ≈ (4T/h² + 16 EI/h⁴)/ρ: PantoCat on 0.125 m has
     ω_max = 3 690 rad/s and a central-difference limit of 0.378 ms, against 16 883 rad/s and 0.0325 ms with
-    lumped Hermite beams (whose rotational masses, ρl³/78, set theirs), on half the DOFs. The end nodes carry no
-    curvature term: a free end moment, so the ends are pinned (no clamping: there is no rotation to hold).
+    lumped Hermite beams (whose rotational masses, ρl³/78, set theirs), on half the DOFs. The end nodes carry
+    no curvature term: a free end moment, so the ends are pinned (no clamping: there is no rotation to hold).
+    The wire is read, and a point force spread, linearly within an element, as on a string (C⁰; a C¹
+    read-out moved PantoCat's minimum outside the mesh rule: README, "Mesh").
     """
 
     dofs_per_node = WIRE_ELEMENT_DOFS['rotation_free']
