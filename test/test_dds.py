@@ -276,7 +276,9 @@ def test_a_rogue_writers_answers_are_foreign_never_applied_and_end_in_a_named_sa
     assert catenary.returncode == 3 and summary['complete'] is False, error
     assert f'{MAX_FOREIGN + 1} foreign messages' in summary['safe_hold']
     assert f'from {rogue}' in summary['safe_hold'] and rogue in error
-    assert summary['lockstep_dropped']['foreign'] == MAX_FOREIGN + 1
+    # the hold comes at the 11th; what the rogue sends before the node has stopped listening is counted too
+    # (a CI run counted 12), and none of it is applied either (below)
+    assert summary['lockstep_dropped']['foreign'] >= MAX_FOREIGN + 1
     attacked, _ = read_bag(tmp_path / 'rogue')
     applied = attacked.series(0, 1e-3).force
     assert len(applied) == summary['stopped_at_step'] > 0
