@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from catenary_sim.config import BYTES_PER_DOF, MAX_COUNT, Scenario, model_dofs
+from catenary_sim.config import BYTES_PER_DOF, MAX_COUNT, Scenario, integrated_spans, model_dofs
 from catenary_sim.input_limits import shown
 from catenary_sim.dynamics import DEFAULT_MODAL_FMAX, CatenaryDynamics, WireState, exchange_step_ns, time_step_problem
 from catenary_sim.mesh import Array
@@ -158,7 +158,7 @@ def _check_run_length(scenario: Scenario, settings: RunSettings, start: float, e
                 'shorter run']
     steps = exchange_steps(start, end, settings)
     problems = []
-    dofs = model_dofs(line, scenario.discretisation, scenario.droppers, line.window_spans or line.spans)  # type: ignore
+    dofs = model_dofs(line, scenario.discretisation, scenario.droppers, integrated_spans(line))
     low, high = kept_positions(line.analysis_window, settings.speed, settings.exchange_step)
     kept = min(steps, math.ceil((high - low) / (settings.speed * settings.exchange_step)) + 1)
     memory = dofs * BYTES_PER_DOF + kept * settings.pantographs * BYTES_PER_PANTOGRAPH_STEP
