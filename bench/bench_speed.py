@@ -108,7 +108,7 @@ def whole_run(case: str, record: bool) -> dict:
 def warm_setup(case: str) -> dict:
     """The set-up (model, form finding, stable step, static start: ``CatenarySide``) in s of a run in a
     process that has already set one up (numba's kernels loaded, as in a sweep's worker or a batch after its
-    first run), best of three; and the first set-up of the process (the case itself)."""
+    first run), best of three after a first."""
     scenario = case_scenario(case)
     settings = RunSettings.from_scenario(scenario, safety_limits=False)
 
@@ -116,8 +116,8 @@ def warm_setup(case: str) -> dict:
         began = time.perf_counter()
         CatenarySide(build_model(scenario), settings)
         return time.perf_counter() - began
-    first = setup()
-    return {'first_s': first, 'warm_s': min(setup() for _ in range(3))}
+    setup()
+    return {'warm_s': min(setup() for _ in range(3))}
 
 
 def batch_throughput(case: str, runs: int) -> dict:
@@ -190,9 +190,8 @@ def main() -> None:
         factor = recorded['simulated_s'] / (recorded['wall_s'] - recorded['setup_s'])
         print(f"| {name} | {kernel['dofs']} | {kernel['substeps']} | {kernel['us']:.1f} | {reference['us']:.1f} | "
               f"{reference['us'] / kernel['us']:.1f} | {kernel['kernel_ns_per_dof_step']:.2f} | "
-              f"{recorded['setup_s']:.2f} | {setup['warm_s']:.3f} | {recorded['wall_s']:.2f} | {bare['wall_s']:.2f} | "
-              f"{share:+.0%} | "
-              f"{factor:.2f} |", flush=True)
+              f"{recorded['setup_s']:.2f} | {setup['warm_s']:.3f} | {recorded['wall_s']:.2f} | "
+              f"{bare['wall_s']:.2f} | {share:+.0%} | {factor:.2f} |", flush=True)
     if not args.batch_cases:
         return
     print('\n| case | alone [runs/min] | ' + ' | '.join(f'batch of {n} [runs/min] (× alone)' for n in args.batch_sizes)

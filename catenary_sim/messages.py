@@ -13,7 +13,6 @@ import struct
 from typing import Any
 
 import numpy as np
-
 from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 from rosbags.typesys.store import Typestore
 
@@ -70,21 +69,13 @@ ENCAPSULATION = b'\x00\x01\x00\x00'
 
 
 @functools.lru_cache(maxsize=64)
-def _header_layout(frame_id: str) -> tuple[str, bytes]:
-    """The struct format of the encapsulation and a std_msgs/msg/Header with this frame id (stamp seconds
-    and nanoseconds, the string's length with its NUL, its bytes, the padding to the next 8-byte boundary of
-    the payload), and the string's bytes."""
-    text = frame_id.encode() + b'\0'
-    return f'<4siII{len(text)}s{-(12 + len(text)) % 8}x', text
-
-
-@functools.lru_cache(maxsize=64)
 def _layout(msgtype: str, frame_id: str) -> tuple[struct.Struct, bytes]:
-    """A fixed-layout message's whole struct (its header with this frame id, then its fields) and the frame
-    id's bytes."""
-    head, text = _header_layout(frame_id)
+    """A fixed-layout message's struct and its frame id's bytes: the encapsulation, a std_msgs/msg/Header
+    with this frame id (stamp seconds and nanoseconds, the string's length with its NUL, its bytes, the
+    padding to the payload's next 8-byte boundary), then the message's fields."""
+    text = frame_id.encode() + b'\0'
     fields = {UPLIFT: 'Qddd', CONTACT_FORCE: 'Qd?7xdd', CATENARY_STATE: 'QI4x'}[msgtype]
-    return struct.Struct(head + fields), text
+    return struct.Struct(f'<4siII{len(text)}s{-(12 + len(text)) % 8}x{fields}'), text
 
 
 def _stamped(msgtype: str, message: Any, *fields: Any) -> bytes:
