@@ -10,6 +10,7 @@ import time
 
 import pytest
 
+from catenary_sim.cli.run import interrupt_once
 from catenary_sim.recording import read_bag
 
 
@@ -37,3 +38,27 @@ def test_sigterm_leaves_a_closed_bag_and_an_incomplete_summary(tmp_path, writer,
     # land between its arrival and the catenary's advance)
     stopped = summary['stopped_at_step']
     assert stopped > 0 and stopped <= len(collector.series(0, 1e-3).force) <= stopped + 1
+
+
+class _RaisesSignalWhenFinalised:
+    """A Ctrl-C that lands while a finaliser runs, as one can in rclpy's Future.__del__ (run for every
+    message rclpy takes): the handler's KeyboardInterrupt is raised inside ``__del__``, where Python only
+    reports it."""
+
+    def __del__(self) -> None:
+        signal.raise_signal(signal.SIGINT)
+
+
+def test_an_interrupt_swallowed_by_a_finaliser_still_stops_the_run():
+    swallowed, past = [], []
+    hook = sys.unraisablehook
+    with pytest.raises(KeyboardInterrupt):
+        with interrupt_once():
+            _RaisesSignalWhenFinalised()          # finalised at once
+            past.append(True)                    # the interrupt did not come out of the finaliser
+            swallowed.append(sys.unraisablehook is not hook)
+            deadline = time.monotonic() + 60     # the second delivery takes 10 ms; a minute on any machine
+            while time.monotonic() < deadline:
+                time.sleep(0.01)
+    assert past == [True] and swallowed == [True]
+    assert sys.unraisablehook is hook and signal.getsignal(signal.SIGINT) is signal.default_int_handler
