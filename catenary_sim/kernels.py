@@ -106,9 +106,11 @@ def _banded_row(i, band, x, before, after):
 
 @numba.njit(cache=True, nogil=True, inline='always')
 def _acceleration(i, band, w, before, after, load, correction, damped, v, alpha_mass, inverse_mass):
-    """DOF i's acceleration M⁻¹ (f − ((K w + αm v) + C_d v) + g) (m/s²), with w = u + βv: the row's far
-    sums (``before``, ``after``), its load f, the discrete dampers' force C_d v (``damped``) and the springs'
-    correction g (N) given; a row with none of them passes zeros, which leave the sum exact."""
+    """DOF i's acceleration (f − ((K w + d v) + C_d v̂) + g) / m (m/s²), with w = u + βv̂: the row's far
+    sums (``before``, ``after``), its load f, the discrete dampers' force C_d v̂ (``damped``) and the springs'
+    correction g (N) given; a row with none of them passes zeros, which leave the sum exact. The diagonal
+    damping d (``alpha_mass``: αm and any dashpot to ground) acts on ``v`` and ``inverse_mass`` is the
+    scheme's 1/m: for central differences v_{n−1/2} and 1/(m + d·Δt/2) (steppers.CentralDifference)."""
     return (load - ((_banded_row(i, band, w, before, after) + v * alpha_mass) + damped) + correction) \
         * inverse_mass
 
@@ -144,9 +146,10 @@ def _store(i, updated, acceleration, u, v, a, target, beta):
 
 
 @numba.njit(cache=True, nogil=True, inline='always')
-def _band_only(i, band, source, v, alpha_mass, inverse_mass):
-    """DOF i's acceleration (m/s²) when its row has nothing beyond the band."""
-    return _acceleration(i, band, source, 0.0, 0.0, 0.0, 0.0, 0.0, v[i], alpha_mass[i], inverse_mass[i])
+def _band_only(i, band, source, velocity, alpha_mass, inverse_mass):
+    """DOF i's acceleration (m/s²) when its row has nothing beyond the band (its diagonal damping on
+    ``velocity``, m/s)."""
+    return _acceleration(i, band, source, 0.0, 0.0, 0.0, 0.0, 0.0, velocity, alpha_mass[i], inverse_mass[i])
 
 
 @numba.njit(cache=True, nogil=True)
@@ -159,14 +162,14 @@ def _sweep(scheme, n, band, source, target, u, v, a, alpha_mass, inverse_mass, s
     ``special_dofs``)."""
     if scheme == CENTRAL_DIFFERENCE:
         for i in range(n):
-            acceleration = _band_only(i, band, source, v, alpha_mass, inverse_mass)
+            acceleration = _band_only(i, band, source, v[i] + a[i] * -half, alpha_mass, inverse_mass)
             _store(i, _leapfrog(acceleration, u[i], v[i], a[i], dt, half), acceleration, u, v, a, target, beta)
         for j in range(rows):
             _store(special_dofs[j], _leapfrog(saved[3, j], saved[0, j], saved[1, j], saved[2, j], dt, half),
                    saved[3, j], u, v, a, target, beta)
     elif scheme == FORWARD_EULER:
         for i in range(n):
-            acceleration = _band_only(i, band, source, v, alpha_mass, inverse_mass)
+            acceleration = _band_only(i, band, source, v[i], alpha_mass, inverse_mass)
             _store(i, _forward_euler(acceleration, u[i], v[i], a[i], dt, half), acceleration, u, v, a, target,
                    beta)
         for j in range(rows):
@@ -174,7 +177,7 @@ def _sweep(scheme, n, band, source, target, u, v, a, alpha_mass, inverse_mass, s
                    saved[3, j], u, v, a, target, beta)
     else:
         for i in range(n):
-            acceleration = _band_only(i, band, source, v, alpha_mass, inverse_mass)
+            acceleration = _band_only(i, band, source, v[i], alpha_mass, inverse_mass)
             _store(i, _symplectic_euler(acceleration, u[i], v[i], a[i], dt, half), acceleration, u, v, a, target,
                    beta)
         for j in range(rows):
@@ -206,7 +209,8 @@ def explicit_substeps(scheme, dt, band, left_rows, left_columns, left_values, ri
     """Advance the runs' states (u, v, a) (m, m/s, m/s²; runs × DOFs) by ``point_dofs.shape[0]`` sub-steps
     of ``dt`` (s) of ``scheme``.
 
-    K as a BandedMatrix (N/m); β (s); ``alpha_mass`` α·m and ``inverse_mass`` 1/m per DOF; discrete dampers
+    K as a BandedMatrix (N/m); β (s); ``alpha_mass`` the diagonal damping d (α·m and the dashpots to ground,
+    N·s/m) and ``inverse_mass`` the scheme's 1/m per DOF (``_acceleration``); discrete dampers
     C_d (N·s/m) as CSR arrays (pointers, columns, values; none: one zero pointer per row and one more); the
     tension-only springs (upper, lower DOFs, k N/m, P N, c N·s/m; none: empty arrays; a DOF belongs to at
     most one); ``point_dofs``/``point_weights`` (sub-steps × runs × points × weights): where and how each
@@ -254,8 +258,9 @@ def explicit_substeps(scheme, dt, band, left_rows, left_columns, left_values, ri
                                                                      (j - special.shape[0]) % width]
                 special_dofs[j] = i
                 saved[0, j], saved[1, j], saved[2, j] = uu[i], vv[i], aa[i]
+                diagonal = vv[i] + aa[i] * -half if scheme == CENTRAL_DIFFERENCE else vv[i]
                 saved[3, j] = _acceleration(i, band, source, left[i], right[i], load[i], correction[i],
-                                            damped[i], vv[i], alpha_mass[i], inverse_mass[i])
+                                            damped[i], diagonal, alpha_mass[i], inverse_mass[i])
             _sweep(scheme, n, band, source, target, uu, vv, aa, alpha_mass, inverse_mass, special_dofs, saved,
                    rows, dt, half, beta)
             for p in range(points):

@@ -77,6 +77,9 @@ class RunSettings:
     pin_cpus: bool | None = None
     """In a run paced to the wall clock, run the loop (its thread) on one CPU and the bag writer process on the
     others (``cpu_split``); None: so when the bag is written by a process and there are 2 CPUs or more."""
+    busy_wait: bool | None = None
+    """In a run paced to the wall clock, wait for each step by spinning, never sleeping (LoopTiming); None:
+    so when the loop is pinned to a CPU of its own."""
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, **overrides: object) -> RunSettings:

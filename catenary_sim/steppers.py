@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import functools
 import math
+import operator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -293,13 +294,14 @@ class Stepper:
         """Current velocities (m/s) of the given DOFs."""
         return self.state.v[dofs]
 
-    def _net_force(self, u: Array, v: Array, force: Array) -> Array:
-        """f + g(u) − K (u + βv) − αMv: the net force (N) at the state (u, v), a new array."""
+    def _net_force(self, u: Array, v: Array, force: Array, diagonal_velocity: Array | None = None) -> Array:
+        """f + g(u) − K (u + βv) − αMv: the net force (N) at the state (u, v), a new array; the diagonal
+        damping (αM and dashpots to ground) on ``diagonal_velocity`` (m/s) if given, else on v."""
         s, work = self.system, self._work
         np.multiply(v, s.beta, out=work)
         work += u
         net = s.stiffness @ work
-        self._add_mass_damping(v, net)
+        self._add_mass_damping(v if diagonal_velocity is None else diagonal_velocity, net)
         if s.damping is not None:
             net += s.damping @ v
         np.subtract(force, net, out=net)
@@ -337,9 +339,15 @@ class ExplicitStepper(Stepper):
         self._mass = mass
         self._inverse_mass = 1.0 / mass
         self._points: dict[tuple[tuple[int, ...], int], tuple[IntArray, Array, Array, Array]] = {}
+        self._held_call: tuple[tuple[Array, ...], tuple[Array, Array], tuple] | None = None
+        """advance_held's kernel arguments for the points and state arrays they were made for, with the
+        forces' arrays in them."""
         self._alpha_mass = self.system.alpha * mass
         if self.system.grounded is not None:
             self._alpha_mass = self._alpha_mass + self.system.grounded
+        self._step_mass = mass + 0.5 * self.dt * self._alpha_mass if self.damping_at_mid_step else mass
+        """kg per DOF: what a step's net force is divided by (``damping_at_mid_step``)."""
+        self._step_inverse_mass = 1.0 / self._step_mass
         if self.compiled:
             springs = self.system.nonlinear
             if springs is None:
@@ -353,7 +361,7 @@ class ExplicitStepper(Stepper):
             banded = BandedMatrix.from_sparse(self.system.stiffness)
             special = np.unique(np.concatenate([banded.left[0], banded.right[0], spring_arrays[0], spring_arrays[1],
                                                 np.flatnonzero(np.diff(dampers.indptr))])).astype(np.int64)
-            self._kernel_system = (*banded.arrays(), float(self.system.beta), self._alpha_mass, self._inverse_mass,
+            self._kernel_system = (*banded.arrays(), float(self.system.beta), self._alpha_mass, self._step_inverse_mass,
                                    dampers.indptr.astype(np.int64), dampers.indices.astype(np.int64), dampers.data,
                                    *spring_arrays, special)
             self._kernel_scratch = (np.zeros((2, size + 2 * HALF_WIDTH)), np.zeros((5, size)),
@@ -370,6 +378,7 @@ class ExplicitStepper(Stepper):
         """Hold DOFs fixed (their state zero, and a zero inverse mass, so they never move: a support) or
         free them again (a moving window's ends, catenary_sim.window)."""
         self._inverse_mass[dofs] = 0.0 if fixed else 1.0 / self._mass[dofs]
+        self._step_inverse_mass[dofs] = 0.0 if fixed else 1.0 / self._step_mass[dofs]
         if fixed:
             for values in (self.state.u, self.state.v, self.state.a):
                 values[dofs] = 0.0
@@ -394,16 +403,24 @@ class ExplicitStepper(Stepper):
                           np.ascontiguousarray(forces, dtype=float), u, v, a, *self._kernel_scratch)
 
     def advance_held(self, point_dofs: IntArray, point_weights: Array, previous: Array, current: Array) -> None:
+        """Compiled: the kernel's arguments are made once for the same points and state arrays (a
+        pantograph's head, every exchange step: its call then costs a third as much) and the forces copied in."""
         if not self.compiled:
             super().advance_held(point_dofs, point_weights, previous, current)
             return
         s = self.state
-        row = (1, len(s.u))
-        points = (1, len(current))
-        held_substeps(SCHEME_CODES[self.name], self.dt, *self._kernel_system, point_dofs[:, None],
-                      point_weights[:, None], np.reshape(previous, points), np.reshape(current, points),
-                      self.mean_first, self._point_scratch(point_dofs.shape[:1] + points)[3], s.u.reshape(row),
-                      s.v.reshape(row), s.a.reshape(row), *self._kernel_scratch)
+        bound, made_for = self._held_call, (point_dofs, point_weights, s.u, s.v, s.a)
+        if bound is None or not all(map(operator.is_, made_for, bound[0])):
+            row, points = (1, len(s.u)), (1, np.shape(current)[-1])
+            forces = (np.zeros(points), np.zeros(points))
+            arguments = (SCHEME_CODES[self.name], self.dt, *self._kernel_system, point_dofs[:, None],
+                         point_weights[:, None], *forces, self.mean_first,
+                         self._point_scratch(point_dofs.shape[:1] + points)[3], s.u.reshape(row), s.v.reshape(row),
+                         s.a.reshape(row), *self._kernel_scratch)
+            bound = self._held_call = (made_for, forces, arguments)
+        bound[1][0][0] = previous
+        bound[1][1][0] = current
+        held_substeps(*bound[2])
         s.step += len(point_dofs)
 
     def advance_moving(self, wire: tuple, positions: Array, travelled: Array, previous: Array, current: Array,
@@ -435,18 +452,34 @@ class ExplicitStepper(Stepper):
         np.multiply(v, self._alpha_mass, out=self._work)
         net += self._work
 
-    def _acceleration(self, u: Array, v: Array, force: Array) -> Array:
-        net = self._net_force(u, v, force)
-        net *= self._inverse_mass
+    damping_at_mid_step = False
+    """Whether a step takes the diagonal damping (αM and the dashpots to ground) at the mean of the
+    velocities before and after it (CentralDifference), not at the state's velocity."""
+
+    def _acceleration(self, u: Array, v: Array, force: Array, lagged: Array | None = None) -> Array:
+        """M⁻¹ times the net force at (u, v) (m/s²); with ``lagged`` (v_{n−1/2}, m/s), the step's
+        acceleration with the diagonal damping at mid-step (``damping_at_mid_step``, CentralDifference)."""
+        if lagged is None:
+            net = self._net_force(u, v, force)
+            net *= self._inverse_mass
+        else:
+            net = self._net_force(u, v, force, lagged)
+            net *= self._step_inverse_mass
         return net
 
 
 class CentralDifference(ExplicitStepper):
     """The paper's central differences (Eq. 14–15) in leapfrog form.
 
-    The state holds u_n, the velocity estimate v̂_n = v_{n−1/2} + Δt/2·a_{n−1} (used for damping and
-    reported) and a_{n−1}. A step: a_n from f_n at (u_n, v̂_n); v_{n+1/2} = v_{n−1/2} + Δt a_n;
-    u_{n+1} = u_n + Δt v_{n+1/2}, which is u_{n+1} = 2u_n − u_{n−1} + Δt² a_n.
+    The state holds u_n, the velocity estimate v̂_n = v_{n−1/2} + Δt/2·a_{n−1} (used for the stiffness-
+    proportional and the discrete damping, and reported) and a_{n−1}. A step: a_n from f_n at (u_n, v̂_n);
+    v_{n+1/2} = v_{n−1/2} + Δt a_n; u_{n+1} = u_n + Δt v_{n+1/2}, which is u_{n+1} = 2u_n − u_{n−1} + Δt² a_n.
+
+    The diagonal damping d per DOF (αm, and a moving window's dashpots to ground) acts at the mean of
+    v_{n−1/2} and v_{n+1/2}: a_n = (F_n − d·v_{n−1/2}) / (m + d·Δt/2), F_n the rest of the net force. That is
+    solved DOF by DOF (the mass and d are diagonal), so the scheme stays explicit, and that damping no longer
+    lowers the stable step: with it on v̂_n, the window's end dashpots (c = √(Tρ)) took PantoCat's step from
+    0.333 ms to 0.2 ms.
     """
 
     name = 'central-difference'
@@ -458,17 +491,20 @@ class CentralDifference(ExplicitStepper):
     integrated to second order (the plain sample would act Δt/2 early: a first-order lead, 0.5 ms at one
     step per 1 ms exchange, that lowered σ by 1.1 % on PantoCat and the EN case)."""
 
+    damping_at_mid_step = True
+
     def advance(self, force: Array) -> None:
-        s, dt = self.state, self.dt
-        a, work = self._acceleration(s.u, s.v, force), self._work
-        s.a *= -0.5 * dt
-        s.v += s.a                                       # v_{n-1/2}
+        s, dt, work = self.state, self.dt, self._work
+        lagged = s.a
+        lagged *= -0.5 * dt
+        lagged += s.v                                    # v_{n-1/2}
+        a = self._acceleration(s.u, s.v, force, lagged)
         np.multiply(a, dt, out=work)
-        s.v += work                                      # v_{n+1/2} = v_{n-1/2} + dt a_n
-        np.multiply(s.v, dt, out=work)
+        lagged += work                                   # v_{n+1/2} = v_{n-1/2} + dt a_n
+        np.multiply(lagged, dt, out=work)
         s.u += work                                      # u_{n+1}
         np.multiply(a, 0.5 * dt, out=work)
-        s.v += work                                      # v̂_{n+1}
+        np.add(lagged, work, out=s.v)                    # v̂_{n+1}
         s.a = a
         s.step += 1
 

@@ -45,7 +45,7 @@ def test_a_paced_run_writes_its_bag_from_a_process_pinned_apart_from_the_loop(tm
                  '--out', str(out)]) == 0
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['bag_writer'] == 'process' and summary['bag_writer_cpus'] == [0]
-    assert summary['loop_timing']['cpu'] == 1 and pinned[0] == {1}
+    assert summary['loop_timing']['cpu'] == 1 and pinned[0] == {1} and summary['loop_timing']['busy_wait'] is True
     assert [cpus for pid, cpus in pinned.items() if pid != 0] == [{0}]              # the writer's
     monkeypatch.undo()
     assert os.sched_getaffinity(0) == before
@@ -67,6 +67,34 @@ def test_pinning_follows_the_settings(monkeypatch):
     assert cpu_split(replace(thread, pin_cpus=True), True) == ('thread', 5, None)
     monkeypatch.setattr(os, 'sched_getaffinity', lambda pid: {0})
     assert cpu_split(settings, real_time=True) == ('process', None, None)          # one CPU: not pinned
+
+
+def test_a_pinned_loop_waits_for_its_steps_by_spinning_and_an_unpinned_one_sleeps(tmp_path, monkeypatch):
+    # Woken from sleep, the loop found its caches cold (PantoCat's window: the catenary's compute per step
+    # p50 0.36 ms sleeping, 0.22 ms spinning): on a CPU of its own it spins. The paced run above, pinned, is
+    # busy-waiting by default; here LoopTiming itself: spinning never sleeps, sleeping does, both start each
+    # step no earlier than it is due (the clock read right after the wait).
+    import time
+
+    from catenary_sim.nodes.catenary import LoopTiming
+    assert LoopTiming(1e-3, pace=True, cpu=1).busy_wait and not LoopTiming(1e-3, pace=True).busy_wait
+    assert not LoopTiming(1e-3, pace=True, cpu=1, busy_wait=False).busy_wait
+    sleeps: list[float] = []
+    real_sleep = time.sleep
+    monkeypatch.setattr(time, 'sleep', lambda seconds: (sleeps.append(seconds), real_sleep(seconds)))
+    for busy, slept in ((True, False), (False, True)):
+        sleeps.clear()
+        timing = LoopTiming(2e-3, pace=True, busy_wait=busy)
+        timing._origin = time.perf_counter()      # as start() sets it, without its pinning and collector
+        for step in range(1, 11):
+            timing.wait_for(step)
+            assert time.perf_counter() >= timing.due(step)
+        assert bool(sleeps) == slept, busy
+    out = tmp_path / 'spun'
+    assert main(['run', 'seed_tgv', '--real-time', '--no-pin-cpus', '--busy-wait', '--duration', '0.05',
+                 '--out', str(out)]) == 0
+    timing = json.loads((out / 'summary.json').read_text())['loop_timing']
+    assert timing['busy_wait'] is True and timing['cpu'] is None
 
 
 def test_the_writer_process_and_the_thread_write_the_same_bag(tmp_path):

@@ -111,6 +111,44 @@ def test_the_stable_limit_is_the_schemes_own_with_damping(scheme):
         assert (abs(stepper.state.u[0]) < 1.0) == bounded, (scheme, factor)
 
 
+@pytest.mark.parametrize('damping', ['mass-proportional', 'dashpot to ground'])
+def test_diagonal_damping_does_not_lower_the_central_difference_step(damping):
+    # One mode, ω = 20 rad/s, with ξ = 0.5 from a diagonal damping d = 20 N·s/m on m = 1 kg (a moving window's
+    # end dashpot √(Tρ) on its node is of this order, at the node's own frequency). Central differences take
+    # it at mid-step, solved per DOF, so the limit is the undamped 2/ω (bisected to 1e-9; taken on v̂_n it
+    # was 0.65 of that); at 0.99 of the limit 1000 steps stay bounded, at 1.02 they grow past 10×.
+    mass, stiffness = sp.csr_matrix([[1.0]]), sp.csr_matrix([[400.0]])
+    system = (SecondOrderSystem(mass, stiffness, alpha=20.0) if damping == 'mass-proportional'
+              else SecondOrderSystem(mass, stiffness, grounded=np.array([20.0])))
+    limit = stable_step(system, 'central-difference')
+    assert limit == pytest.approx(2 / 20.0, rel=1e-8)
+    for factor, bounded in ((0.99, True), (1.02, False)):
+        stepper = make_stepper('central-difference', system, factor * limit, check_stability=False)
+        stepper.start(np.array([1.0]), np.array([0.0]), np.zeros(1))
+        for _ in range(1000):
+            stepper.advance(np.zeros(1))
+        assert (abs(stepper.state.u[0]) < 1.0) == bounded, factor
+
+
+def test_mid_step_damping_converges_at_second_order_to_the_damped_oscillator():
+    # u'' + 2ξω u' + ω² u = 0 from u = 1 at rest, ω = 20 rad/s, ξ = 0.3 from the mass-proportional damping
+    # alone: the exact u(t) at t = 1 s (about three periods) against central differences at 2, 1 and 0.5 ms;
+    # halving Δt must cut the error by 4 (± 0.3: the next term of the expansion, at ωΔt ≤ 0.04).
+    omega, ratio = 20.0, 0.3
+    system = SecondOrderSystem(sp.csr_matrix([[1.0]]), sp.csr_matrix([[omega**2]]), alpha=2 * ratio * omega)
+    damped = omega * np.sqrt(1 - ratio**2)
+    exact = np.exp(-ratio * omega) * (np.cos(damped) + ratio * omega / damped * np.sin(damped))
+    errors = []
+    for dt in (2e-3, 1e-3, 5e-4):
+        stepper = make_stepper('central-difference', system, dt)
+        stepper.start(np.array([1.0]), np.array([0.0]), np.zeros(1))
+        for _ in range(round(1.0 / dt)):
+            stepper.advance(np.zeros(1))
+        errors.append(abs(stepper.state.u[0] - exact))
+    ratios = np.array(errors[:-1]) / np.array(errors[1:])
+    assert np.all(np.abs(ratios - 4) < 0.3), ratios
+
+
 def test_stable_limit_matches_the_oscillator_formula():
     # One mass on one spring, undamped: Δt_crit = 2/ω exactly (eigenvalues of a 1×1 system: exact).
     system = SecondOrderSystem(sp.csr_matrix([[2.0]]), sp.csr_matrix([[800.0]]))

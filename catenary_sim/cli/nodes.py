@@ -335,6 +335,7 @@ def node_arguments(args: argparse.Namespace) -> list[str]:
     flags = ['--real-time'] if args.real_time else []
     flags += ['--no-safety-limits'] if args.no_safety_limits else []
     flags += [] if args.pin_cpus is None else ['--pin-cpus' if args.pin_cpus else '--no-pin-cpus']
+    flags += [] if args.busy_wait is None else ['--busy-wait' if args.busy_wait else '--no-busy-wait']
     flags += ['--scenario', scenario_of(args), '--stepper', args.stepper,
              '--exchange-step', repr(args.exchange_step), '--modal-fmax', repr(args.modal_fmax),
              '--domain', str(args.domain), '--timeout', repr(args.timeout), '--transport', args.transport]

@@ -94,6 +94,10 @@ def add_run_options(parser: argparse.ArgumentParser, catenary: bool = True) -> N
                         help=catenary_only('with --real-time: run the loop on one CPU and the bag writer '
                                            'process on the others (default: so with a bag writer process and 2 '
                                            'CPUs or more)'))
+    parser.add_argument('--busy-wait', action=argparse.BooleanOptionalAction,
+                        help=catenary_only('with --real-time: wait for each step by spinning, never sleeping, so '
+                                           "that the loop's CPU never idles and its caches stay warm (default: so "
+                                           'when the loop is pinned to a CPU of its own)'))
     parser.add_argument('--no-safety-limits', action='store_true',
                         help="do not check the scenario's safety limits (an offline study beyond a rig's limits)")
     parser.add_argument('--start', type=finite('m'), metavar='M',
@@ -170,7 +174,8 @@ def settings_from_args(scenario: Any, args: argparse.Namespace, speed_kmh: float
         exchange_step=args.exchange_step, catenary_time_step=args.time_step, modal_fmax=args.modal_fmax,
         start=args.start,
         safety_limits=not args.no_safety_limits, max_misses=args.max_misses,
-        bag_writer=getattr(args, 'bag_writer', None), pin_cpus=getattr(args, 'pin_cpus', None))
+        bag_writer=getattr(args, 'bag_writer', None), pin_cpus=getattr(args, 'pin_cpus', None),
+        busy_wait=getattr(args, 'busy_wait', None))
     if args.max_misses is not None and not args.real_time:
         raise RunError(f'--max-misses: got {args.max_misses}; it limits the deadline misses of a paced run, '
                        'so it needs --real-time')

@@ -63,13 +63,19 @@ class LoopTiming:
     SWITCH_INTERVAL = 2e-4
     """s: while paced, other threads (the bag writer) hand the interpreter back this often (default 5 ms)."""
 
-    def __init__(self, period: float, pace: bool, max_misses: int | None = None, cpu: int | None = None):
+    def __init__(self, period: float, pace: bool, max_misses: int | None = None, cpu: int | None = None,
+                 busy_wait: bool | None = None):
         """``max_misses``: when pacing, more deadline misses than this call for a safe hold (None: none);
-        ``cpu``: when pacing, the loop's thread runs on this CPU only (its bag writer on the others)."""
+        ``cpu``: when pacing, the loop's thread runs on this CPU only (its bag writer on the others);
+        ``busy_wait``: when pacing, wait for each step by spinning, never sleeping, so that the loop's CPU
+        never idles: a loop woken from sleep found its caches cold (the catenary's compute per step p50
+        0.36 ms against 0.22 ms spinning, PantoCat's window; README, Real time). None: so when ``cpu`` is
+        given, a CPU of the loop's own (spinning on a shared one would hold up what shares it)."""
         self.period = period
         self.pace = pace
         self.max_misses = max_misses
         self.cpu = cpu
+        self.busy_wait = busy_wait if busy_wait is not None else cpu is not None
         self.latencies = DurationHistogram()
         """s per step: uplift published → every answer in (bounded memory, catenary_sim.histogram)."""
         self.compute = DurationHistogram()
@@ -114,7 +120,7 @@ class LoopTiming:
         if self.pace:
             due = self.due(step)
             while (left := due - time.perf_counter()) > 0:
-                if left > self.SPIN:
+                if left > self.SPIN and not self.busy_wait:
                     time.sleep(left - self.SPIN)
         self._published = time.perf_counter()
 
@@ -143,6 +149,7 @@ class LoopTiming:
         """The loop's timing for summary.json: steps, the CPU it was pinned to (None: not pinned), misses, and
         latency and compute percentiles in ms (to 0.5 %: catenary_sim.histogram; the maxima exact)."""
         return {'paced': self.pace, 'steps': self.latencies.count, 'cpu': self.cpu if self.pace else None,
+                'busy_wait': self.busy_wait if self.pace else None,
                 'deadline_misses': self.misses if self.pace else None, 'max_misses': self.max_misses,
                 **self.latencies.percentiles_ms('latency'), **self.compute.percentiles_ms('compute')}
 
@@ -254,7 +261,7 @@ class CatenaryNode:
         alone where given; the loop's timing statistics are kept in ``timing`` either way."""
         self.side = side
         self.timing = LoopTiming(side.settings.exchange_step, pace=real_time, max_misses=side.settings.max_misses,
-                                 cpu=cpu)
+                                 cpu=cpu, busy_wait=side.settings.busy_wait)
         self.record = record
         self.step = 0
         self.finished = False
