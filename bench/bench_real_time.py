@@ -9,10 +9,10 @@ endless line (``--spans endless``) with a window of ``--window`` spans, recordin
 For each: deadline misses (count and share of the steps), the loop latency (uplift out → every answer in)
 p50 / p99 / p99.9 / max and the catenary's own compute per step p50 / p99 / max, from summary.json. Then (a) at
 2, 4 and 5 kHz (exchange steps of 0.5, 0.25, 0.2 ms). First, as a baseline of the machine itself, (0): the
-runs' pacing (LoopTiming) with no work at all for as long, its misses and how late it wakes for a step. Nothing
-else should run on the machine.
+runs' pacing (LoopTiming, spinning as a pinned loop does unless ``--no-busy-wait``) with no work at all for as
+long, its misses and how late it wakes for a step. Nothing else should run on the machine.
 
-    python bench/bench_real_time.py [--scenario en50318_2002_like] [--window 6] [--duration 60]
+    python bench/bench_real_time.py [--scenario en50318_2002_like] [--window 6] [--duration 60] [--no-busy-wait]
 """
 from __future__ import annotations
 
@@ -47,10 +47,11 @@ def relayed_run(scenario: str, options: list[str]) -> dict:
         rig.wait(timeout=30)
 
 
-def empty_loop(duration: float, period: float = 1e-3) -> str:
-    """(0): the pacing alone for ``duration`` s: a table row with its misses and its wake-up lateness (how long
-    after a step is due the loop gets to run it) p50 / p99 / p99.9 / max, in the latency column."""
-    timing, lateness = LoopTiming(period, pace=True), DurationHistogram()
+def empty_loop(duration: float, busy_wait: bool, period: float = 1e-3) -> str:
+    """(0): the pacing alone for ``duration`` s, spinning or sleeping as the runs do: a table row with its
+    misses and its wake-up lateness (how long after a step is due the loop gets to run it) p50 / p99 / p99.9 /
+    max, in the latency column."""
+    timing, lateness = LoopTiming(period, pace=True, busy_wait=busy_wait), DurationHistogram()
     steps = round(duration / period)
     timing.start()
     try:
@@ -81,14 +82,17 @@ def main() -> None:
     parser.add_argument('--window', type=int, default=6)
     parser.add_argument('--duration', type=float, default=60.0)
     parser.add_argument('--domain', type=int, default=91)
+    parser.add_argument('--no-busy-wait', action='store_true',
+                        help="every run's loop (and the baseline's) sleeps until a step is due, as before 0.10.0, "
+                             'where a pinned loop now spins')
     args = parser.parse_args()
     line = ['--spans', 'endless', '--window-spans', str(args.window), '--real-time', '--duration',
-            repr(args.duration)]
+            repr(args.duration)] + (['--no-busy-wait'] if args.no_busy_wait else [])
     print(f'{args.scenario}, endless line, window of {args.window} spans, {args.duration:g} s paced, recorded')
     print('| set-up | steps | deadline misses | loop latency p50 / p99 / p99.9 / max [ms] | '
           'catenary compute p50 / p99 / max [ms] |')
     print('|---|---|---|---|---|')
-    print(empty_loop(args.duration), flush=True)
+    print(empty_loop(args.duration, busy_wait=not args.no_busy_wait), flush=True)
     print(row('(a) one process, 1 kHz', paced_run(CLI + ['run', '--scenario', args.scenario], line)), flush=True)
     print(row('(b) two processes over DDS, 1 kHz',
               paced_run(CLI + ['launch', '--scenario', args.scenario, '--domain', str(args.domain)], line)), flush=True)
