@@ -90,9 +90,9 @@ def test_a_window_as_long_as_the_line_runs_as_the_whole_line(scenarios):
 # The default window (6 spans) against the whole line, the issue's rule: Fm within 0.5 %, σ within 2 %, max
 # and min within 3 %, the uplift at the supports within 3 %. Measured on the shipped meshes
 # (bench/bench_window.py; Fm / σ / max / min / uplift): EN 250 km/h +0.02 / +0.06 / +0.00 / −0.00 / −0.29 %,
-# EN 300 km/h 0.00 everywhere; PantoCat 320 km/h −0.03 / −0.33 / −0.09 / −0.26 / −0.06 % (0.9.0's
-# rotation-free beams; 0.8.0's Hermite beams: −0.04 / −0.32 / −0.09 / −0.10 / −0.04 %). The bound is the rule
-# itself: the default must keep it.
+# EN 300 km/h 0.00 everywhere; PantoCat 320 km/h −0.03 / −0.32 / −0.09 / −0.11 / −0.04 % (0.10.0: rotation-
+# free beams, the window at the line's 0.333 ms step; 0.9.0's 0.2 ms window −0.03 / −0.33 / −0.09 / −0.26 /
+# −0.06 %). The bound is the rule itself: the default must keep it.
 RULE = {'mean_N': 0.005, 'std_N': 0.02, 'max_N': 0.03, 'min_N': 0.03, 'max_uplift_mm': 0.03}
 
 
