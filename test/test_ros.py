@@ -331,22 +331,22 @@ def test_the_relay_lock_steps_with_a_plain_rclpy_controller_and_holds_it(ros_on,
                              '-p', f'out:={out}', name=f'catenary {case}')
         results[case] = (catenary.wait(timeout=180), pantograph.wait(timeout=60))
         controller.wait(timeout=30)
+        outputs = '\n'.join(ros.output(f'{node} {case}') for node in ('catenary', 'relay', 'controller'))
+        # to the end both exit 0; silent after step 999, the relay's 1 s watchdog holds the run (exit 3 each)
+        assert results[case] == ((0, 0) if case == 'to the end' else (3, 3)), outputs
         answers = [line.split() for line in ros.output(name).splitlines() if line.startswith('answer')]
         collector, _ = read_bag(out)
         series = collector.series(0, 1e-3)
         steps = len(series.force)
+        assert steps == (2722 if case == 'to the end' else 1000) and len(answers) >= steps, outputs
         # every step's force is the controller's answer to that step's command, to the bit
         logged = np.array([[float(a[2]), float(a[3])] for a in answers[:steps]])
         assert np.array_equal(series.wire_height, logged[:, 0]) and np.array_equal(series.force, logged[:, 1])
         hold = [line for line in ros.output(name).splitlines() if line.startswith('hold')]
         if case == 'to the end':
-            assert results[case] == (0, 0), ros.output(f'catenary {case}') + ros.output(f'relay {case}')
-            assert steps == 2722 and max(series.force) > 100.0      # the spring pushed
+            assert max(series.force) > 100.0                              # the spring pushed
             assert hold and 'run complete' in hold[0], ros.output(name)   # and at the end a hold
-        else:
-            # silent after step 999: the relay's 1 s watchdog holds the run, and the hold reaches the controller
-            assert results[case] == (3, 3)
-            assert steps == 1000
+        else:   # the hold reaches the controller
             assert hold and 'controller silent for 1 s at step 1000' in hold[0], ros.output(name)
 
 
