@@ -11,7 +11,6 @@ import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from scipy import signal
 
 from catenary_sim.mesh import Array
 
@@ -84,6 +83,9 @@ def kept_positions(window: tuple[float, float], speed: float, exchange_step: flo
 
 def low_pass(force: Array, sample_rate: float, cutoff: float = LOW_PASS_HZ) -> Array:
     """Zero-phase Butterworth low-pass (N in, N out) of a series sampled at ``sample_rate`` (Hz)."""
+    # imported here: scipy.signal takes 1–2 s to import (it loads scipy.stats), which every node start and
+    # every command paid, where only a run's statistics at its end need it
+    from scipy import signal
     if cutoff >= sample_rate / 2:
         raise ValueError(f'cutoff: got {cutoff} Hz; it must lie below the Nyquist frequency {sample_rate / 2} Hz')
     sections = signal.butter(FILTER_ORDER, cutoff, fs=sample_rate, output='sos')

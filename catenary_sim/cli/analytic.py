@@ -11,17 +11,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from catenary_sim.analytic import (
-    mathieu_frequency_ratio,
-    mathieu_max_multiplier,
-    mathieu_periodic_response,
-    mathieu_speeds,
-    rigid_wire_contact_holds,
-    rigid_wire_critical_speed,
-    rigid_wire_min_contact_force,
-)
-from catenary_sim.plots.analytic import plot_mathieu, plot_rigid_wire
 from catenary_sim.units import KMH, STANDARD_GRAVITY
+
+# The models (scipy.integrate) and the plots (matplotlib) are imported where they are used: about 1.7 s that
+# every command and node start paid, since the command line builds every sub-command's parser.
 
 SPAN_LENGTH = 63.0
 """Span length (m) of the paper's TGV case; also the default wavelength of the rigid wire."""
@@ -133,6 +126,8 @@ def run(args: argparse.Namespace) -> int:
 
 def _run_rigid_wire(args: argparse.Namespace, speed: float | None) -> None:
     """Critical speed and, at ``speed`` (m/s), the minimum contact force and Eq. 4; report, plot, JSON."""
+    from catenary_sim.analytic import rigid_wire_contact_holds, rigid_wire_critical_speed, rigid_wire_min_contact_force
+    from catenary_sim.plots.analytic import plot_rigid_wire
     model = dict(mass=args.mass, lift_force=args.lift_force, amplitude=args.amplitude, wavelength=args.wavelength)
     speeds = {'critical_speed': ('critical speed V_c (Eq. 4)', rigid_wire_critical_speed(**model))}
     at_speed = None
@@ -148,6 +143,9 @@ def _run_rigid_wire(args: argparse.Namespace, speed: float | None) -> None:
 
 def _run_mathieu(args: argparse.Namespace, speed: float | None) -> None:
     """Eq. 7/8 and numerical resonance and separation speeds and, at ``speed`` (m/s), the Floquet state."""
+    from catenary_sim.analytic import (mathieu_frequency_ratio, mathieu_max_multiplier, mathieu_periodic_response,
+                                       mathieu_speeds)
+    from catenary_sim.plots.analytic import plot_mathieu
     inputs = _mathieu_inputs(args)
     epsilon = inputs['epsilon']
     model = dict(span_length=inputs['span'], stiffness=inputs['stiffness'], mass=inputs['mass'])

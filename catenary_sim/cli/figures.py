@@ -15,11 +15,11 @@ from catenary_sim.cli.run import execute
 from catenary_sim.config import Scenario, load_scenario
 from catenary_sim.dynamics import compare_modal_with_direct
 from catenary_sim.modal import catenary_modes
-from catenary_sim.plots.dynamics import plot_contact_run, plot_scheme_comparison
-from catenary_sim.plots.modal import plot_direct_and_modal, plot_modal_convergence
 from catenary_sim.recording import SCENARIO_KEY, SETTINGS_KEY, read_bag
 from catenary_sim.simulation import RunSettings
 from catenary_sim.units import KMH
+
+# The plots (matplotlib, 0.7 s to import) are imported where a figure is drawn, not by every command's start.
 
 FIGURES = ('fig7', 'fig8', 'fig9')
 DEFAULT_FIGURES = ('fig7', 'fig8')
@@ -83,6 +83,7 @@ def _recorded_series(name: str, stepper: str, out: Path, pantograph: int):
 
 
 def fig7(out: Path) -> Path:
+    from catenary_sim.plots.dynamics import plot_contact_run
     scenario, settings, series = _recorded_series('seed_tgv', 'central-difference', out, 0)
     title = f'seed_tgv at {settings.speed / KMH:.0f} km/h, central differences'
     return plot_contact_run(series, scenario.pantograph.static_uplift(settings.speed),
@@ -90,6 +91,7 @@ def fig7(out: Path) -> Path:
 
 
 def fig8(out: Path) -> Path:
+    from catenary_sim.plots.dynamics import plot_scheme_comparison
     scenario = load_scenario('seed_tgv_50m')
     last = scenario.train.pantographs - 1
     _, settings, central = _recorded_series('seed_tgv_50m', 'central-difference', out, last)
@@ -101,6 +103,7 @@ def fig8(out: Path) -> Path:
 
 
 def fig9(out: Path) -> Path:
+    from catenary_sim.plots.modal import plot_direct_and_modal, plot_modal_convergence
     scenario = load_scenario('seed_tgv')
     with Progress('fig9 seed_tgv') as progress:
         with progress.stage(f'eigen-solution of the modes below {FIG9_FMAX:g} Hz (lumped mass; one scipy call, '
