@@ -347,7 +347,7 @@ class ExplicitStepper(Stepper):
             self._alpha_mass = self._alpha_mass + self.system.grounded
         self._step_mass = mass + 0.5 * self.dt * self._alpha_mass if self.damping_at_mid_step else mass
         """kg per DOF: what a step's net force is divided by (``damping_at_mid_step``)."""
-        self._step_inverse_mass = 1.0 / self._step_mass
+        self._step_inverse_mass = 1.0 / self._step_mass if self.damping_at_mid_step else self._inverse_mass
         if self.compiled:
             springs = self.system.nonlinear
             if springs is None:
@@ -377,8 +377,8 @@ class ExplicitStepper(Stepper):
     def set_fixed(self, dofs: IntArray, fixed: bool) -> None:
         """Hold DOFs fixed (their state zero, and a zero inverse mass, so they never move: a support) or
         free them again (a moving window's ends, catenary_sim.window)."""
-        self._inverse_mass[dofs] = 0.0 if fixed else 1.0 / self._mass[dofs]
-        self._step_inverse_mass[dofs] = 0.0 if fixed else 1.0 / self._step_mass[dofs]
+        for inverse, mass in ((self._inverse_mass, self._mass), (self._step_inverse_mass, self._step_mass)):
+            inverse[dofs] = 0.0 if fixed else 1.0 / mass[dofs]    # the same array where no mid-step damping
         if fixed:
             for values in (self.state.u, self.state.v, self.state.a):
                 values[dofs] = 0.0
@@ -404,7 +404,8 @@ class ExplicitStepper(Stepper):
 
     def advance_held(self, point_dofs: IntArray, point_weights: Array, previous: Array, current: Array) -> None:
         """Compiled: the kernel's arguments are made once for the same points and state arrays (a
-        pantograph's head, every exchange step: its call then costs a third as much) and the forces copied in."""
+        pantograph's head, every exchange step: its call then costs about half as much, 19 → 9–13 µs) and the
+        forces copied in."""
         if not self.compiled:
             super().advance_held(point_dofs, point_weights, previous, current)
             return

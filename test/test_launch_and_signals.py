@@ -50,15 +50,15 @@ class _RaisesSignalWhenFinalised:
 
 
 def test_an_interrupt_swallowed_by_a_finaliser_still_stops_the_run():
-    swallowed, past = [], []
+    hooked, past = [], []
     hook = sys.unraisablehook
     with pytest.raises(KeyboardInterrupt):
         with interrupt_once():
             _RaisesSignalWhenFinalised()          # finalised at once
             past.append(True)                    # the interrupt did not come out of the finaliser
-            swallowed.append(sys.unraisablehook is not hook)
+            hooked.append(sys.unraisablehook is not hook)
             deadline = time.monotonic() + 60     # the second delivery takes 10 ms; a minute on any machine
             while time.monotonic() < deadline:
                 time.sleep(0.01)
-    assert past == [True] and swallowed == [True]
+    assert past == [True] and hooked == [True]
     assert sys.unraisablehook is hook and signal.getsignal(signal.SIGINT) is signal.default_int_handler

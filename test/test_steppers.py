@@ -115,8 +115,9 @@ def test_the_stable_limit_is_the_schemes_own_with_damping(scheme):
 def test_diagonal_damping_does_not_lower_the_central_difference_step(damping):
     # One mode, ω = 20 rad/s, with ξ = 0.5 from a diagonal damping d = 20 N·s/m on m = 1 kg (a moving window's
     # end dashpot √(Tρ) on its node is of this order, at the node's own frequency). Central differences take
-    # it at mid-step, solved per DOF, so the limit is the undamped 2/ω (bisected to 1e-9; taken on v̂_n it
-    # was 0.65 of that); at 0.99 of the limit 1000 steps stay bounded, at 1.02 they grow past 10×.
+    # it at mid-step, solved per DOF, so the limit is the undamped 2/ω (bisected to 1e-9; taken on v̂_n, as
+    # until 0.9.0, it was 0.414 of that); at 0.99 of the limit 1000 steps stay below the start, at 1.02 they
+    # do not.
     mass, stiffness = sp.csr_matrix([[1.0]]), sp.csr_matrix([[400.0]])
     system = (SecondOrderSystem(mass, stiffness, alpha=20.0) if damping == 'mass-proportional'
               else SecondOrderSystem(mass, stiffness, grounded=np.array([20.0])))
