@@ -217,8 +217,8 @@ def explicit_substeps(scheme, dt, band, left_rows, left_columns, left_values, ri
     point's force ``forces[s, r, p]`` (N) acts in sub-step s; ``special``: every row with entries outside
     the band, a spring or a damper. Scratch: ``work`` (2 × DOFs + 2·HALF_WIDTH; its padding zero),
     ``scratch`` (5 × DOFs: the load, the springs' correction, the sums left and right of the band and the
-    dampers' force; the first four zero on entry and on exit), ``saved`` (4 × at least the special rows and
-    the points' weights) and ``special_dofs`` (integers, as long).
+    dampers' force; zero on entry, and on exit but for the dampers' force on the special rows), ``saved``
+    (4 × at least the special rows and the points' weights) and ``special_dofs`` (integers, as long).
     """
     substeps, runs, points, width = point_dofs.shape
     rows = special.shape[0] + points * width
@@ -246,8 +246,8 @@ def explicit_substeps(scheme, dt, band, left_rows, left_columns, left_values, ri
                     correction[bottom] = -force
             _outside(left_rows, left_columns, left_values, source, pad, left)
             _outside(right_rows, right_columns, right_values, source, pad, right)
-            for i in range(damper_pointers.shape[0] - 1 if damper_values.shape[0] else 0):
-                total = 0.0                             # C_d v, each row in CSR order
+            for i in special:                           # C_d v: a damper's rows are special; in CSR order
+                total = 0.0
                 for e in range(damper_pointers[i], damper_pointers[i + 1]):
                     total += damper_values[e] * vv[damper_columns[e]]
                 damped[i] = total

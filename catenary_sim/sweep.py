@@ -523,7 +523,20 @@ def cluster(scheduler: str | None, workers: int | None) -> Iterator[Any]:
     finally:
         signal.signal(signal.SIGINT, handler)
     with local, Client(local) as client:
-        yield client
+        try:
+            yield client
+        finally:
+            client.run(quiet_worker_logs, on_error='ignore')
+
+
+def quiet_worker_logs() -> None:
+    """Run on a local cluster's workers before it closes: from then on they log only what is CRITICAL. The
+    scheduler may close before a worker's last heartbeat, which then logs an ERROR with a traceback
+    (``Failed to communicate with scheduler during heartbeat``, StreamClosedError) onto the sweep's stderr;
+    it says nothing about the sweep, whose failed runs are rows of its table."""
+    logger = logging.getLogger('distributed')        # its handlers print what its children log too
+    for handler in (logger, *logger.handlers):
+        handler.setLevel(logging.CRITICAL)
 
 
 def dashboard(client: Any) -> str:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import csv
 import json
+import logging
 import os
 import re
 import signal
@@ -22,8 +23,8 @@ from conftest import cli_status
 from catenary_sim.config import ConfigError, load_scenario, with_values
 from catenary_sim.runner import run_in_process
 from catenary_sim.simulation import RunSettings
-from catenary_sim.sweep import (MAX_BATCH, SPEED, SweepError, check, grid, parse_values, plan, sample,
-                                set_axis, speed_axis)
+from catenary_sim.sweep import (MAX_BATCH, SPEED, SweepError, check, grid, parse_values, plan,
+                                quiet_worker_logs, sample, set_axis, speed_axis)
 from catenary_sim.units import KMH
 
 FAST = 'en50318_2002_like'
@@ -176,6 +177,27 @@ def test_an_interrupted_sweep_keeps_its_rows_and_resumes_where_it_stopped(tmp_pa
     assert sorted(int(r['point']) for r in rows) == list(range(6))      # each point once
     assert f'{len(before)} done before' in resumed.stdout
     assert [r for r in rows if int(r['point']) in {int(b['point']) for b in before}] == before   # kept as they were
+
+
+def test_a_closing_local_worker_prints_no_error_of_its_own():
+    """What a local cluster's workers run before it closes: Dask's ERROR of a worker whose scheduler closed
+    first (a heartbeat's StreamClosedError, once on a Ctrl-C'd sweep's stderr in CI) no longer reaches the
+    handler that prints onto the sweep's stderr; a CRITICAL still does."""
+    logger = logging.getLogger('distributed')
+    printed = []
+    handler = logging.Handler()
+    handler.emit = printed.append
+    saved = [(each, each.level) for each in (logger, *logger.handlers)]
+    logger.addHandler(handler)
+    try:
+        quiet_worker_logs()
+        logging.getLogger('distributed.worker').error('Failed to communicate with scheduler during heartbeat.')
+        logging.getLogger('distributed.worker').critical('still told')
+    finally:
+        logger.removeHandler(handler)
+        for each, level in saved:
+            each.setLevel(level)
+    assert [record.getMessage() for record in printed] == ['still told']
 
 
 def test_resume_refuses_another_sweeps_folder(tmp_path, capsys):
