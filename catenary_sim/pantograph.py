@@ -21,6 +21,7 @@ Contact (unilateral: P ≥ 0, separation when it would be negative):
 """
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 
@@ -164,6 +165,14 @@ class PantographDynamics:
         spring = float((system.stiffness @ state.u + system.damping @ state.v)[HEAD])
         force = self.static_uplift - spring - self.config.masses[HEAD] * wire_acceleration
         return max(force, 0.0)
+
+    def warm_up(self) -> None:
+        """Make a step's calls once, on a copy (this pantograph does not move): the first call of a compiled
+        kernel in a process loads it from numba's cache, 0.2 s for the pantograph's advance, which a paced
+        run's first steps paid (over DDS, 218 ms late on step 1 and some 600 missed deadlines in 10 s while
+        the backlog was caught up)."""
+        twin = copy.deepcopy(self)
+        twin.advance(twin.contact_force(twin.reference_height, 0.0).force)
 
     def advance(self, force: float) -> None:
         """Advance one exchange step with the contact force ``force`` (N) held (as the scheme needs a held

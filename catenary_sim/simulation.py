@@ -269,8 +269,11 @@ def make_pantographs(scenario: Scenario, settings: RunSettings) -> list[Pantogra
     """The run's pantographs, pantograph 0 leading, integrated with the run's scheme (with central
     differences when the catenary is modal: a pantograph's discrete dampers are not modal)."""
     scheme = 'central-difference' if settings.stepper == 'modal' else settings.stepper
-    return [PantographDynamics(scenario.pantograph, settings.speed, scheme, settings.exchange_step,
-                               contact=settings.contact) for _ in range(settings.pantographs)]
+    pantographs = [PantographDynamics(scenario.pantograph, settings.speed, scheme, settings.exchange_step,
+                                      contact=settings.contact) for _ in range(settings.pantographs)]
+    if pantographs:                         # the compiled calls loaded in the set-up, not in the run's first steps
+        pantographs[0].warm_up()
+    return pantographs
 
 
 def exchange(catenary: CatenarySide, pantographs: list[PantographDynamics], step: int

@@ -109,3 +109,20 @@ def test_the_writer_process_and_the_thread_write_the_same_bag(tmp_path):
     assert counts == thread_counts and len(force) > 1000 and (force == thread_force).all()
     assert custom[SCENARIO_KEY] == thread_custom[SCENARIO_KEY]
     assert json.loads(custom[SETTINGS_KEY]) == {**json.loads(thread_custom[SETTINGS_KEY]), 'bag_writer': 'process'}
+
+
+def test_a_runs_pantographs_come_with_their_compiled_calls_loaded_and_unmoved():
+    # A fresh process (a pantograph node's): the first advance loaded numba's cached kernel, 0.2 s, and
+    # over DDS step 1 was answered 218 ms late (some 600 of 10 000 deadlines missed catching up). Made, the
+    # pantographs have run a step on a copy: the kernel is loaded and they have not moved.
+    import subprocess
+    import sys
+    code = ('from catenary_sim.config import load_scenario; from catenary_sim.kernels import held_substeps; '
+            'from catenary_sim.simulation import RunSettings, make_pantographs; '
+            's = load_scenario("pantocat"); before = len(held_substeps.signatures); '
+            'p = make_pantographs(s, RunSettings.from_scenario(s, pantographs=2)); '
+            'print(before, len(held_substeps.signatures), [x._started for x in p], '
+            '[float(abs(x.stepper.state.u).max() + abs(x.stepper.state.v).max()) for x in p], '
+            '[x.stepper.state.step for x in p])')
+    printed = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True).stdout
+    assert printed.split() == ['0', '1', '[False,', 'False]', '[0.0,', '0.0]', '[0,', '0]'], printed
