@@ -10,7 +10,10 @@ For each: deadline misses (count and share of the steps), the loop latency (upli
 p50 / p99 / p99.9 / max and the catenary's own compute per step p50 / p99 / max, from summary.json. Then (a) at
 2, 4 and 5 kHz (exchange steps of 0.5, 0.25, 0.2 ms). First, as a baseline of the machine itself, (0): the
 runs' pacing (LoopTiming, spinning as a pinned loop does unless ``--no-busy-wait``) with no work at all for as
-long, its misses and how late it wakes for a step. Nothing else should run on the machine.
+long, its misses and how late it wakes for a step; and (0') the same pacing on the same CPU with, in each step,
+a bare round trip to another Python process (a datagram on loopback, sent back at once by a process that
+sleeps in its socket as the emulated rig does): what a peer process alone costs on this machine, with no
+message built, no model and no DDS, the floor under (b) and (c). Nothing else should run on the machine.
 
     python bench/bench_real_time.py [--scenario en50318_2002_like] [--window 6] [--duration 60] [--no-busy-wait]
 """
@@ -18,7 +21,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import socket
 import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -68,6 +74,49 @@ def empty_loop(duration: float, busy_wait: bool, period: float = 1e-3) -> str:
     return f'| (0) the pacing alone, no work, 1 kHz | {steps - 1} | {timing.misses} ({share:.2%}) | {late} (wake-up lateness) | |'
 
 
+ECHO = """
+import socket
+echo = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+echo.bind(('127.0.0.1', 0))
+print(echo.getsockname()[1], flush=True)
+while (received := echo.recvfrom(64))[0] != b'end':
+    echo.sendto(*received)
+"""
+"""(0')'s peer: sends every datagram back to its sender, until one says ``end``."""
+
+
+def bare_round_trip(duration: float, busy_wait: bool, period: float = 1e-3) -> str:
+    """(0'): the runs' pacing on the loop's CPU (the last) with a datagram's round trip to the ECHO process in
+    each step: a table row with the misses and the round trip p50 / p99 / p99.9 / max in the latency column."""
+    echo = subprocess.Popen([sys.executable, '-c', ECHO], stdout=subprocess.PIPE, text=True)
+    link = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        link.connect(('127.0.0.1', int(echo.stdout.readline())))
+        link.settimeout(1.0)
+        timing = LoopTiming(period, pace=True, busy_wait=busy_wait, cpu=max(os.sched_getaffinity(0)))
+        steps = round(duration / period)
+        timing.start()
+        try:
+            for step in range(steps):
+                timing.wait_for(step)
+                link.send(step.to_bytes(8, 'little'))
+                while int.from_bytes(link.recv(64), 'little') != step:     # a late one from a step before
+                    pass
+                timing.answered(step)
+                timing.finished(step)
+        finally:
+            timing.stop()
+    finally:
+        link.sendto(b'end', link.getpeername())
+        link.close()
+        echo.wait(timeout=10)
+    summary = timing.summary()
+    latency = ' / '.join(f"{summary[f'latency_{p}_ms']:.3f}" for p in ('p50', 'p99', 'p999', 'max'))
+    share = timing.misses / max(summary['steps'], 1)
+    return (f"| (0') the pacing with a bare UDP round trip to another Python process, 1 kHz | {summary['steps']} | "
+            f"{timing.misses} ({share:.2%}) | {latency} (round trip) | |")
+
+
 def row(label: str, summary: dict) -> str:
     timing = summary['loop_timing']
     share = timing['deadline_misses'] / max(timing['steps'], 1)
@@ -93,6 +142,7 @@ def main() -> None:
           'catenary compute p50 / p99 / max [ms] |')
     print('|---|---|---|---|---|')
     print(empty_loop(args.duration, busy_wait=not args.no_busy_wait), flush=True)
+    print(bare_round_trip(args.duration, busy_wait=not args.no_busy_wait), flush=True)
     print(row('(a) one process, 1 kHz', paced_run(CLI + ['run', '--scenario', args.scenario], line)), flush=True)
     print(row('(b) two processes over DDS, 1 kHz',
               paced_run(CLI + ['launch', '--scenario', args.scenario, '--domain', str(args.domain)], line)), flush=True)
