@@ -4,6 +4,8 @@ from __future__ import annotations
 import json
 
 from catenary_sim.cli import main
+from catenary_sim.nodes.catenary import LoopTiming, native_threads
+from conftest import dds_domain
 
 
 def test_too_many_deadline_misses_stop_a_paced_run_with_a_safe_hold(tmp_path, capsys):
@@ -46,7 +48,9 @@ def test_a_paced_run_writes_its_bag_from_a_process_pinned_apart_from_the_loop(tm
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['bag_writer'] == 'process' and summary['bag_writer_cpus'] == [0]
     assert summary['loop_timing']['cpu'] == 1 and pinned[0] == {1} and summary['loop_timing']['busy_wait'] is True
-    assert [cpus for pid, cpus in pinned.items() if pid != 0] == [{0}]              # the writer's
+    natives = set(native_threads())                 # this process's own, pinned with the loop
+    assert all(pinned[tid] == {1} for tid in natives)
+    assert [cpus for pid, cpus in pinned.items() if pid != 0 and pid not in natives] == [{0}]    # the writer's
     monkeypatch.undo()
     assert os.sched_getaffinity(0) == before
 
@@ -76,7 +80,6 @@ def test_a_pinned_loop_waits_for_its_steps_by_spinning_and_an_unpinned_one_sleep
     # step no earlier than it is due (the clock read right after the wait).
     import time
 
-    from catenary_sim.nodes.catenary import LoopTiming
     assert LoopTiming(1e-3, pace=True, cpu=1).busy_wait and not LoopTiming(1e-3, pace=True).busy_wait
     assert not LoopTiming(1e-3, pace=True, cpu=1, busy_wait=False).busy_wait
     sleeps: list[float] = []
@@ -126,3 +129,34 @@ def test_a_runs_pantographs_come_with_their_compiled_calls_loaded_and_unmoved():
             '[x.stepper.state.step for x in p])')
     printed = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True).stdout
     assert printed.split() == ['0', '1', '[False,', 'False]', '[0.0,', '0.0]', '[0,', '0]'], printed
+
+
+def test_a_pinned_loop_takes_the_transports_threads_to_its_cpu_and_gives_them_back():
+    # Cyclone's receive thread, on the other CPU, was woken where the peer wrote its answer and held the
+    # peer's write up (a ContactForce 86-89 us, 33-41 us with the receive thread on the loop's CPU; over DDS
+    # 401-417 deadlines missed in 10 s against 122-392). Paced and pinned, the loop takes the process's native
+    # threads (a DDS participant's here) to its CPU, Python threads keep theirs, and stop gives them back.
+    import os
+    import threading
+    from catenary_sim.transport.dds import DdsTransport
+    transport = DdsTransport(domain_id=dds_domain(3))
+    others = threading.Event()
+    python = threading.Thread(target=others.wait, daemon=True)
+    python.start()
+    try:
+        natives = native_threads()
+        assert len(natives) >= 2 and python.native_id not in natives       # Cyclone's threads, not Python's
+        before = {tid: os.sched_getaffinity(tid) for tid in [*natives, python.native_id]}
+        loop_cpu = max(os.sched_getaffinity(0))
+        timing = LoopTiming(1e-3, pace=True, cpu=loop_cpu)
+        timing.start()
+        try:
+            assert all(os.sched_getaffinity(tid) == {loop_cpu} for tid in natives)
+            assert os.sched_getaffinity(0) == {loop_cpu}
+            assert os.sched_getaffinity(python.native_id) == before[python.native_id]
+        finally:
+            timing.stop()
+        assert {tid: os.sched_getaffinity(tid) for tid in before} == before
+    finally:
+        others.set()
+        transport.close()

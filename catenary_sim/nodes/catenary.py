@@ -18,10 +18,12 @@ the reason goes to every pantograph (relays forward it to their controllers), no
 """
 from __future__ import annotations
 
+import contextlib
 import gc
 import math
 import os
 import sys
+import threading
 import time
 from collections.abc import Callable
 from typing import Any
@@ -81,32 +83,40 @@ class LoopTiming:
         self.compute = DurationHistogram()
         """s per step: the catenary's own work (the wire state under the contact points, the advance)."""
         self.misses = 0
-        self._saved: tuple[bool, float, set[int]] | None = None
+        self._saved: tuple[bool, float, dict[int, set[int]]] | None = None
         self._origin = 0.0
         self._published = 0.0
 
     def start(self) -> None:
         """Begin. When pacing, garbage-collection pauses of tens of ms would miss deadlines, so the objects
         made so far are frozen and the collector is off until ``stop`` (the loop's objects are freed by
-        reference counting), the thread switch interval is shortened and, with ``cpu``, the
-        thread running the loop is pinned to it (threads made before, as DDS's, keep their CPUs)."""
+        reference counting), the thread switch interval is shortened and, with ``cpu``, the thread running
+        the loop is pinned to it, and so are the process's native threads (``native_threads``: the
+        transport's, which receive a peer's answer and wake the loop); Python threads made before (a bag
+        writer thread) keep their CPUs. On another CPU, a receive thread was woken where the peer wrote the
+        answer and held the peer's write up until it had handed the answer on: over DDS a ContactForce's
+        write took 86–89 µs, 33–41 µs with the catenary's receive thread on the loop's CPU (README, Real
+        time)."""
         if self.pace:
-            self._saved = (gc.isenabled(), sys.getswitchinterval(), os.sched_getaffinity(0))
+            pinned = [0, *native_threads()] if self.cpu is not None else []
+            self._saved = (gc.isenabled(), sys.getswitchinterval(), {tid: os.sched_getaffinity(tid) for tid in pinned})
             gc.freeze()
             gc.disable()
             sys.setswitchinterval(self.SWITCH_INTERVAL)
-            if self.cpu is not None:
-                os.sched_setaffinity(0, {self.cpu})
+            for tid in pinned:
+                os.sched_setaffinity(tid, {self.cpu})
         self._origin = time.perf_counter()
 
     def stop(self) -> None:
         """End pacing: the collector, the switch interval and the CPUs as they were (nothing if it never
-        began)."""
+        began; a native thread that has ended since is left out)."""
         if self._saved is None:
             return
-        (enabled, interval, cpus), self._saved = self._saved, None
+        (enabled, interval, affinities), self._saved = self._saved, None
         sys.setswitchinterval(interval)
-        os.sched_setaffinity(0, cpus)
+        for tid, cpus in affinities.items():
+            with contextlib.suppress(ProcessLookupError):
+                os.sched_setaffinity(tid, cpus)
         gc.unfreeze()
         if enabled:
             gc.enable()
@@ -152,6 +162,17 @@ class LoopTiming:
                 'busy_wait': self.busy_wait if self.pace else None,
                 'deadline_misses': self.misses if self.pace else None, 'max_misses': self.max_misses,
                 **self.latencies.percentiles_ms('latency'), **self.compute.percentiles_ms('compute')}
+
+
+def native_threads() -> list[int]:
+    """The Linux thread ids of this process's threads that run no Python: the transport's (Cyclone DDS's
+    receive, event and delivery threads, also under rclpy) and the numeric libraries' pools; none where the
+    system does not list a process's threads in /proc."""
+    python = {thread.native_id for thread in threading.enumerate()}
+    try:
+        return [tid for tid in map(int, os.listdir('/proc/self/task')) if tid not in python]
+    except OSError:
+        return []
 
 
 def uplift_topic(index: int) -> str:
