@@ -46,7 +46,7 @@ def paced_run(command: list[str], options: list[str]) -> dict:
 
 def relayed_run(scenario: str, options: list[str]) -> dict:
     port = free_port()
-    rig = start_rig(port, scenario)
+    rig = start_rig(port, scenario, real_time=True)
     try:
         return paced_run(CLI + ['run', '--scenario', scenario, '--relay', 'udp', '--rig', f'127.0.0.1:{port}'], options)
     finally:

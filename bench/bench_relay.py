@@ -39,9 +39,11 @@ def free_port() -> int:
         return probe.getsockname()[1]
 
 
-def start_rig(port: int, scenario: str, key_file: Path | None = None) -> subprocess.Popen:
+def start_rig(port: int, scenario: str, key_file: Path | None = None, real_time: bool = False) -> subprocess.Popen:
+    """A rig-emulator process on ``port``; with ``real_time`` it serves a paced run, on its loop's CPU."""
     keyed = [] if key_file is None else ['--key-file', str(key_file)]
-    rig = subprocess.Popen(NODES + ['rig', '--scenario', scenario, '--listen', f'127.0.0.1:{port}', *keyed],
+    paced = ['--real-time'] if real_time else []
+    rig = subprocess.Popen(NODES + ['rig', '--scenario', scenario, '--listen', f'127.0.0.1:{port}', *keyed, *paced],
                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     rig.stdout.readline()           # "listening on ..." once it is bound
     return rig
@@ -102,7 +104,7 @@ def authenticated_comparison(count: int, blocks: int) -> dict[str, np.ndarray]:
 
 def in_process_run(scenario: str, real_time: bool) -> dict:
     port = free_port()
-    rig = start_rig(port, scenario)
+    rig = start_rig(port, scenario, real_time=real_time)
     with tempfile.TemporaryDirectory() as folder:
         out = Path(folder) / 'bag'
         subprocess.run(CLI + ['run', '--scenario', scenario, '--relay', 'udp', '--rig', f'127.0.0.1:{port}',

@@ -306,7 +306,8 @@ def test_a_second_run_on_the_domain_is_refused_naming_the_first_which_stays_corr
     try:
         _, error = second.communicate(timeout=120)
         assert first.poll() is None         # the second was refused while the first ran
-        assert first.wait(timeout=300) == 0, first.communicate()[1]   # paced: 20 s, more on a loaded machine
+        printed, first_error = first.communicate(timeout=300)           # paced: 20 s, more on a loaded machine
+        assert first.returncode == 0, first_error
     finally:
         if first.poll() is None:
             first.send_signal(signal.SIGTERM)   # passed on to its nodes
@@ -318,6 +319,8 @@ def test_a_second_run_on_the_domain_is_refused_naming_the_first_which_stays_corr
     summary = json.loads((tmp_path / 'first' / 'summary.json').read_text())
     assert summary['complete'] and summary['lockstep_dropped']['foreign'] == 0
     assert summary['pantographs'] == _run_alone(tmp_path / 'alone')['pantographs']
+    loop_cpu = summary['loop_timing']['cpu']        # pinned on 2 CPUs or more: the pantograph node beside it
+    assert (f"pantograph_0: on CPU {loop_cpu}, the catenary loop's" in printed) == (loop_cpu is not None), printed
     run, _ = read_bag(tmp_path / 'first')
     alone, _ = read_bag(tmp_path / 'alone')
     assert np.array_equal(run.series(0, 1e-3).force, alone.series(0, 1e-3).force)

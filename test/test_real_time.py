@@ -160,3 +160,26 @@ def test_a_pinned_loop_takes_the_transports_threads_to_its_cpu_and_gives_them_ba
     finally:
         others.set()
         transport.close()
+
+
+def test_a_paced_runs_peer_runs_every_thread_on_the_loops_cpu():
+    # A step's round trip woke the other CPU, gone idle, twice (over DDS 147-652 deadlines missed in 10 s,
+    # 1-22 with the pantograph node on the loop's CPU). A peer process of a paced run (a pantograph node,
+    # an emulated rig) takes the CPU the catenary pins its loop to, the last, with every thread it has (a
+    # DDS participant's here) and those it starts later; unpaced, or with --no-pin-cpus, it stays as it was.
+    import subprocess
+    import sys
+    code = (f'import os, threading; from dataclasses import replace; from catenary_sim.config import load_scenario; '
+            f'from catenary_sim.nodes.catenary import native_threads, pin_peer; '
+            f'from catenary_sim.simulation import RunSettings; from catenary_sim.transport.dds import DdsTransport; '
+            f'transport = DdsTransport(domain_id={dds_domain(3)}); '
+            f's = RunSettings.from_scenario(load_scenario("seed_tgv")); all_cpus = os.sched_getaffinity(0); '
+            f'print(pin_peer(s, False), pin_peer(replace(s, pin_cpus=False), True), os.sched_getaffinity(0) == all_cpus); '
+            f'cpu = pin_peer(s, True); done = threading.Event(); later = threading.Thread(target=done.wait); '
+            f'later.start(); threads = [*native_threads(), *(t.native_id for t in threading.enumerate())]; '
+            f'print(cpu == max(all_cpus) if len(all_cpus) > 1 else cpu is None, len(native_threads()) >= 2, '
+            f'later.native_id in threads and '
+            f'all(os.sched_getaffinity(t) == ({{cpu}} if cpu is not None else all_cpus) for t in threads)); '
+            f'done.set(); later.join(); transport.close()')
+    printed = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True).stdout
+    assert printed.split() == ['None', 'None', 'True', 'True', 'True', 'True'], printed

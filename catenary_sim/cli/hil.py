@@ -240,6 +240,7 @@ def rig_emulator(args: argparse.Namespace, stop: threading.Event | None = None, 
 def _serve_rig(args: argparse.Namespace, stop: threading.Event | None, transport: Any) -> int:
     from catenary_sim.cli.run import scenario_from_args, settings_from_args
     from catenary_sim.dynamics import exchange_step_ns
+    from catenary_sim.nodes.catenary import pin_peer
     from catenary_sim.nodes.rig import RigResponder, TopicRigServer, UdpRigServer
     from catenary_sim.rig import EmulatedRig
     from catenary_sim.simulation import make_pantographs
@@ -254,6 +255,8 @@ def _serve_rig(args: argparse.Namespace, stop: threading.Event | None, transport
         return RigResponder(EmulatedRig(pantograph, rig_settings, settings.exchange_step))
 
     label = f'rig-emulator {args.index}'
+    cpu = pin_peer(settings, args.real_time)
+    pinned = f"{label}: on CPU {cpu}, the catenary loop's" if cpu is not None else None
     udp_only = [flag for flag, given in (('--key-file', args.key_file is not None), ('--sessions', args.sessions != 1))
                 if given]
     if args.interface != 'udp' and udp_only:
@@ -280,6 +283,8 @@ def _serve_rig(args: argparse.Namespace, stop: threading.Event | None, transport
         except OSError as error:
             raise RunError(f'--listen: {error}') from None
         print(f'{label}: listening on udp {server.address[0]}:{server.address[1]}', flush=True)
+        if pinned:
+            print(pinned, flush=True)
         try:
             reason = server.serve(stop, args.idle_timeout, args.sessions)
         finally:
@@ -293,6 +298,8 @@ def _serve_rig(args: argparse.Namespace, stop: threading.Event | None, transport
         server_topics = TopicRigServer(responder, transport, topics, exchange_step_ns(settings.exchange_step))
         transport.announce('rig_emulator', f'/pantograph_{args.index}')
         print(f'{label}: on topics {topics["command"]} -> {topics["measurement"]}', flush=True)
+        if pinned:
+            print(pinned, flush=True)
         idle = 0.0
         while responder.held is None and not (stop is not None and stop.is_set()):
             idle = 0.0 if transport.spin_once(timeout=0.1) else idle + 0.1

@@ -25,7 +25,7 @@ from catenary_sim.cli.run import (SCENARIO_HELP, add_run_options, add_scenario_o
 from catenary_sim.cli.types import positive, whole
 from catenary_sim.cli.hil import add_relay_and_rig_options, add_relay_options, key_arguments, relay_arguments, \
     relay_from_args, rig_arguments, rig_from_args
-from catenary_sim.nodes.catenary import SafeHoldError
+from catenary_sim.nodes.catenary import SafeHoldError, pin_peer
 from catenary_sim.nodes.relay import RelayNode
 from catenary_sim.nodes.remote import serve_catenary, serve_pantograph
 from catenary_sim.runner import hil_settings
@@ -285,9 +285,12 @@ def pantograph_node_main(argv: Sequence[str] | None = None) -> int:
         transport = node_transport(args, argv, 'pantograph_node', pantograph_namespace, parser)
         scenario = scenario_from_args(args.scenario, args)
         relay = relay_from_args(args)
+        settings = settings_from_args(scenario, args)
+        if (cpu := pin_peer(settings, args.real_time)) is not None:
+            print(f"pantograph_{args.index}: on CPU {cpu}, the catenary loop's", flush=True)
         try:
-            node = serve_pantograph(scenario, settings_from_args(scenario, args), args.index, transport,
-                                    args.timeout, args.startup_timeout, relay)
+            node = serve_pantograph(scenario, settings, args.index, transport, args.timeout, args.startup_timeout,
+                                    relay)
         finally:
             transport.close()
         if isinstance(node, RelayNode):

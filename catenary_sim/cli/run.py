@@ -81,8 +81,9 @@ def add_run_options(parser: argparse.ArgumentParser, catenary: bool = True) -> N
                         help=catenary_only(f'with --stepper modal: keep every mode below this (default '
                                            f'{DEFAULT_MODAL_FMAX:g} Hz)'))
     parser.add_argument('--real-time', action='store_true',
-                        help=catenary_only('pace the exchange steps to the wall clock; record deadline misses and '
-                                           'latency'))
+                        help='pace the exchange steps to the wall clock; record deadline misses and latency'
+                        if catenary else "serve a paced run: on the catenary's machine, run on its loop's CPU "
+                        '(--pin-cpus)')
     parser.add_argument('--max-misses', type=whole(0), metavar='N',
                         help=catenary_only('with --real-time: more than N deadline misses stop the run with a safe '
                                            'hold (default: keep going, counting them)'))
@@ -91,9 +92,12 @@ def add_run_options(parser: argparse.ArgumentParser, catenary: bool = True) -> N
                                            '(default: a process when --real-time, its writing then holding no '
                                            'deadline up; else a thread)'))
     parser.add_argument('--pin-cpus', action=argparse.BooleanOptionalAction,
-                        help=catenary_only('with --real-time: run the loop on one CPU and the bag writer '
-                                           'process on the others (default: so with a bag writer process and 2 '
-                                           'CPUs or more)'))
+                        help="with --real-time: run the loop and the transport's threads on one CPU, the last, "
+                        'beside the pantograph nodes and emulated rigs of this machine, and the bag writer process '
+                        'on the others (default: so with a bag writer process and 2 CPUs or more)' if catenary else
+                        "with --real-time: run this process, every thread, on the CPU the catenary pins its loop "
+                        "to (the last), so that a step's round trip wakes no other CPU (default: as the "
+                        "catenary's loop is pinned)")
     parser.add_argument('--busy-wait', action=argparse.BooleanOptionalAction,
                         help=catenary_only('with --real-time: wait for each step by spinning, never sleeping, so '
                                            "that the loop's CPU never idles and its caches stay warm (default: so "

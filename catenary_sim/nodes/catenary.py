@@ -32,7 +32,7 @@ import numpy as np
 
 from catenary_sim import messages as m
 from catenary_sim.histogram import DurationHistogram
-from catenary_sim.simulation import CatenarySide
+from catenary_sim.simulation import CatenarySide, RunSettings, cpu_split
 from catenary_sim.transport import IN_PROCESS, Transport
 
 Record = Callable[[str, str, Any, int], None]
@@ -173,6 +173,23 @@ def native_threads() -> list[int]:
         return [tid for tid in map(int, os.listdir('/proc/self/task')) if tid not in python]
     except OSError:
         return []
+
+
+def pin_peer(settings: RunSettings, real_time: bool) -> int | None:
+    """A peer process of a paced run on this machine (a pantograph node, an emulated rig) runs, every thread
+    of it and those it starts later, on the CPU the catenary pins its loop to (``cpu_split``: the last one),
+    so that a step's round trip never wakes another CPU: the loop busy-waits, its CPU never idles, and the
+    peer, woken there, answers at once. Apart, each message woke a CPU that had gone idle: PantoCat's window
+    over DDS missed 259-417 deadlines in 10 s, 1-34 with its pantograph node on the loop's CPU (p99 latency
+    1.0-1.4 → 0.6-0.75 ms); relayed over UDP to an emulated rig, 246-507 against 1-11 (README, Real time).
+    Returns the CPU, or None where the run's loop is not pinned."""
+    cpu = cpu_split(settings, real_time)[1]
+    if cpu is not None:
+        os.sched_setaffinity(0, {cpu})              # threads started from now on inherit it
+        for tid in (*native_threads(), *(thread.native_id for thread in threading.enumerate())):
+            with contextlib.suppress(ProcessLookupError):
+                os.sched_setaffinity(tid, {cpu})
+    return cpu
 
 
 def uplift_topic(index: int) -> str:
