@@ -29,7 +29,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from catenary_sim.config import Pantograph
-from catenary_sim.steppers import Array, SecondOrderSystem, Stepper, make_stepper, stable_step
+from catenary_sim.steppers import Array, ExplicitStepper, SecondOrderSystem, Stepper, make_stepper, stable_step
 
 CONTACT_MODELS = ('penalty', 'kinematic')
 HEAD = 0
@@ -167,12 +167,13 @@ class PantographDynamics:
         return max(force, 0.0)
 
     def warm_up(self) -> None:
-        """Make a step's calls once, on a copy (this pantograph does not move): the first call of a compiled
-        kernel in a process loads it from numba's cache, 0.2 s for the pantograph's advance, which a paced
-        run's first steps paid (over DDS, 218 ms late on step 1 and some 600 missed deadlines in 10 s while
-        the backlog was caught up)."""
-        twin = copy.deepcopy(self)
-        twin.advance(twin.contact_force(twin.reference_height, 0.0).force)
+        """With a compiled stepper, make a step's calls once, on a copy (this pantograph does not move): the
+        first call of a compiled kernel in a process loads it from numba's cache, 0.2 s for the pantograph's
+        advance, which a paced run's first steps paid (over DDS, 218 ms late on step 1 and some 600 missed
+        deadlines in 10 s while the backlog was caught up). Newmark's factorised solve has nothing to load."""
+        if isinstance(self.stepper, ExplicitStepper) and self.stepper.compiled:
+            twin = copy.deepcopy(self)
+            twin.advance(twin.contact_force(twin.reference_height, 0.0).force)
 
     def advance(self, force: float) -> None:
         """Advance one exchange step with the contact force ``force`` (N) held (as the scheme needs a held

@@ -244,8 +244,11 @@ def test_one_way_to_name_a_scenario_the_old_ones_hidden():
 @pytest.mark.parametrize('name', ['pantograph_node', 'rig_emulator_node'])
 def test_a_pantograph_or_rig_lists_no_catenary_flags_but_takes_them(name):
     parser = _parsers()[name]
-    text = parser.format_help()
-    assert all(flag not in text for flag in ('--time-step', '--modal-fmax', '--window-spans', '--real-time',
-                                             '--max-misses'))
+    text = ' '.join(parser.format_help().split())
+    assert all(flag not in text for flag in ('--time-step', '--modal-fmax', '--window-spans', '--max-misses',
+                                             '--bag-writer', '--busy-wait'))
+    # --real-time and --pin-cpus say what they do to a peer: where it runs
+    assert "--real-time serve a paced run: on the catenary's machine, run on its loop's CPU" in text
+    assert 'run this process, every thread, on the CPU the catenary pins its loop to' in text
     # launch files give every node the run's parameters (real_time among them): still accepted
     assert parser.parse_args(['--real-time', '--time-step', '0.0005']).real_time
