@@ -99,6 +99,7 @@ def bare_round_trip(duration: float, busy_wait: bool, period: float = 1e-3) -> s
         try:
             for step in range(steps):
                 timing.wait_for(step)
+                timing.publishing()
                 link.send(step.to_bytes(8, 'little'))
                 while int.from_bytes(link.recv(64), 'little') != step:     # a late one from a step before
                     pass

@@ -54,7 +54,8 @@ def foreign_hold_reason(count: int, sender: str, topic: str) -> str:
 class LoopTiming:
     """The loop's timing, and with ``pace`` its pacing to the wall clock.
 
-    The loop latency of a step is the time from publishing its uplift to having every answer to it (s). When
+    The loop latency of a step is the time from publishing its uplifts (``publishing``, once its wire state is
+    computed) to having every answer to it (s). When
     paced, step k is due at t0 + k·Δtₓ and must be finished (answers in, catenary advanced) by
     t0 + (k+1)·Δtₓ; a step finished later is a deadline miss. Step 0 is the warm-up (first calls, first
     messages on every connection: tens of ms): t0 starts when it is done, and it is not counted.
@@ -126,15 +127,20 @@ class LoopTiming:
         return self._origin + step * self.period
 
     def wait_for(self, step: int) -> None:
-        """Called when step ``step`` is about to be published: when pacing, wait until it is due."""
+        """Called when step ``step`` is about to begin: when pacing, wait until it is due."""
         if self.pace:
             due = self.due(step)
             while (left := due - time.perf_counter()) > 0:
                 if left > self.SPIN and not self.busy_wait:
                     time.sleep(left - self.SPIN)
+
+    def publishing(self) -> None:
+        """The step's uplifts go out now (its wire state computed): its latency counts from here. Until
+        0.11.0 it counted from the step's start, the wire state's computation included."""
         self._published = time.perf_counter()
 
     def answered(self, step: int) -> None:
+        """Every answer to step ``step`` is in (the warm-up step not counted)."""
         if step > 0:
             self.latencies.add(time.perf_counter() - self._published)
 
@@ -427,6 +433,7 @@ class CatenaryNode:
             self.hold('limit', breach)
             return
         positions = self.side.positions(self.step)
+        self.timing.publishing()
         for i, publish in enumerate(self._publish_uplift):
             message = self.messages.uplift(self.step, positions[i], wire.height[i], wire.velocity[i])
             self.record(uplift_topic(i), m.UPLIFT, message, stamp)
