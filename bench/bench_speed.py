@@ -9,8 +9,10 @@ SCENARIO:ELEMENT_LENGTH:WIRE_ELEMENT; central differences, 1 ms exchange step) i
 - set-up time (model, form finding, stable step, static start) as a run reports it (a fresh process: numba's
   first load of its cached kernels included), and in a process that has set one up before (a sweep's
   worker, a batch, a node's later runs);
-- the whole run's wall time recorded to a bag (lock-stepped in-process nodes, ``catenary-sim run``) and
-  without a recorder (the monolithic exchange loop), the recorder's share, and the real-time factor;
+- the whole run's wall time recorded to a bag (lock-stepped in-process nodes, ``catenary-sim run``: set-up,
+  run, bag and statistics) and without a recorder (the monolithic exchange loop), the recorder's share, the
+  real-time factor, and the import of scipy.signal that a run's statistics make at its end once per process
+  (timed apart, before the run, as 0.9.0 imported it with the package);
 - the first-call compilation of the kernel in a fresh process with an empty cache, and the cached load;
 - batched throughput (catenary_sim.batch): runs per minute of batches of 8 and 32 runs of a case, each
   recorded, against the same run alone (``--batch-cases``).
@@ -87,15 +89,26 @@ def substep_cost(case: str, compiled: bool) -> dict:
     return result
 
 
+def statistics_import() -> float:
+    """s to import scipy.signal, which a run's statistics (the 20 Hz low-pass) import at its end, once per
+    process; timed apart, before the runs, so that a recorded run and one without recorder compare alike."""
+    began = time.perf_counter()
+    import scipy.signal  # noqa: F401
+    return time.perf_counter() - began
+
+
 def whole_run(case: str, record: bool) -> dict:
     scenario = case_scenario(case)
     settings = RunSettings.from_scenario(scenario, safety_limits=False)   # offline: no rig to protect
-    began = time.perf_counter()
     if record:
+        imported = statistics_import()
+        began = time.perf_counter()
         with tempfile.TemporaryDirectory() as folder:
             summary = run_in_process(scenario, settings, Path(folder) / 'bag').summary
         return {'wall_s': time.perf_counter() - began, 'setup_s': summary['setup_s'],
-                'simulated_s': summary['simulated_s'], 'steps': summary['exchange_steps']}
+                'simulated_s': summary['simulated_s'], 'steps': summary['exchange_steps'],
+                'statistics_import_s': imported}
+    began = time.perf_counter()
     side = CatenarySide(build_model(scenario), settings)
     pantographs = make_pantographs(scenario, settings)
     setup = time.perf_counter() - began
@@ -124,6 +137,7 @@ def batch_throughput(case: str, runs: int) -> dict:
     """Runs per minute of a batch of ``runs`` recorded runs of the case (its own settings)."""
     scenario = case_scenario(case)
     settings = RunSettings.from_scenario(scenario, safety_limits=False)   # offline: no rig to protect
+    statistics_import()
     with tempfile.TemporaryDirectory() as folder:
         began = time.perf_counter()
         run_batch(scenario, [settings] * runs, [Path(folder) / f'run{i}' for i in range(runs)])
@@ -181,8 +195,8 @@ def main() -> None:
           f"{c['first_call_cached_s'] * 1e3:.1f} ms from the cache (imports {c['import_s']:.2f} s)")
     print('| case | DOFs | sub-steps / ms | compiled [µs/sub-step] | reference [µs] | ratio | kernel [ns per DOF-step] | '
           'set-up [s] | set-up, warm process [s] | run + bag [s] | run, no recorder [s] | recorder share | '
-          'real-time factor |')
-    print('|---|---|---|---|---|---|---|---|---|---|---|---|---|')
+          "real-time factor | statistics' import [s] |")
+    print('|---|---|---|---|---|---|---|---|---|---|---|---|---|---|')
     for name in args.cases:
         kernel, reference = fresh('kernel', name), fresh('reference', name)
         recorded, bare, setup = fresh('recorded', name), fresh('bare', name), fresh('setup', name)
@@ -191,7 +205,8 @@ def main() -> None:
         print(f"| {name} | {kernel['dofs']} | {kernel['substeps']} | {kernel['us']:.1f} | {reference['us']:.1f} | "
               f"{reference['us'] / kernel['us']:.1f} | {kernel['kernel_ns_per_dof_step']:.2f} | "
               f"{recorded['setup_s']:.2f} | {setup['warm_s']:.3f} | {recorded['wall_s']:.2f} | "
-              f"{bare['wall_s']:.2f} | {share:+.0%} | {factor:.2f} |", flush=True)
+              f"{bare['wall_s']:.2f} | {share:+.0%} | {factor:.2f} | {recorded['statistics_import_s']:.2f} |",
+              flush=True)
     if not args.batch_cases:
         return
     print('\n| case | alone [runs/min] | ' + ' | '.join(f'batch of {n} [runs/min] (× alone)' for n in args.batch_sizes)
