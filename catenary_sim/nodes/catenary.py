@@ -186,8 +186,8 @@ def pin_peer(settings: RunSettings, real_time: bool) -> int | None:
     of it and those it starts later, on the CPU the catenary pins its loop to (``cpu_split``: the last one),
     so that a step's round trip never wakes another CPU: the loop busy-waits, its CPU never idles, and the
     peer, woken there, answers at once. Apart, each message woke a CPU that had gone idle: PantoCat's window
-    over DDS missed 259-417 deadlines in 10 s, 1-34 with its pantograph node on the loop's CPU (p99 latency
-    1.0-1.4 → 0.6-0.75 ms); relayed over UDP to an emulated rig, 246-507 against 1-11 (README, Real time).
+    over DDS missed 147-652 deadlines in 10 s, 1-22 with its pantograph node on the loop's CPU (p99 latency
+    0.73-1.59 → 0.61-0.69 ms); relayed over UDP to an emulated rig, 246-507 against 1-11 (README, Real time).
     Returns the CPU, or None where the run's loop is not pinned."""
     cpu = cpu_split(settings, real_time)[1]
     if cpu is not None:

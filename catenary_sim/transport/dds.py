@@ -165,12 +165,7 @@ class DdsTransport:
     def publisher(self, topic: str, msgtype: str, lossless: bool = False) -> Publish:
         writer = DataWriter(self.participant, self._topic(topic, msgtype), qos=self._qos(msgtype, lossless))
         self._writers[topic] = writer
-        import atexit, sys
-        acc = [0.0, 0]
-        def pub(message):
-            t0 = time.perf_counter(); write_cdr(writer, message, msgtype); acc[0] += time.perf_counter() - t0; acc[1] += 1
-        atexit.register(lambda: print('WRITE', topic, acc[1], acc[0] / max(acc[1], 1) * 1e6, 'us', file=sys.stderr))
-        return pub
+        return lambda message: write_cdr(writer, message, msgtype)
 
     def subscribe(self, topic: str, msgtype: str, callback: Callback, lossless: bool = False) -> None:
         self.subscribe_from(topic, msgtype, lambda message, sender: callback(message), lossless)
