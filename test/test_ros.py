@@ -165,10 +165,25 @@ SIM_TIME_LISTENER = textwrap.dedent('''
 ''')
 
 
+def _lockstep_rates(bag: Path) -> np.ndarray:
+    """Steps per wall-clock second between successive /catenary/lockstep statuses of a recorded run."""
+    from rosbags.highlevel import AnyReader
+
+    from catenary_sim import messages as m
+    with AnyReader([bag], default_typestore=m.typestore()) as reader:
+        wanted = [c for c in reader.connections if c.topic == '/catenary/lockstep']
+        statuses = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(connections=wanted)]
+    steps, wall = np.array([s.step for s in statuses]), np.array([s.wall_time for s in statuses])
+    apart = np.diff(wall) > 0
+    return (np.diff(steps) / np.diff(wall))[apart]
+
+
 def test_ros2_run_nodes_lockstep_and_show_in_the_graph(ros_on, tmp_path):
     ros = ros_on(1)
-    # seed_tgv on 12 spans paced at 1 kHz: about 11 s of run, the time to look at it with the ros2 tools
-    parameters = ['-p', 'scenario:=seed_tgv', '-p', 'spans:=12', '-p', 'real_time:=true']
+    # seed_tgv on 12 spans paced at 1 kHz: about 11 s of run, the time to look at it with the ros2 tools. Its
+    # loop sleeps between steps (busy_wait false): a loop spinning on its CPU would leave the ros2 tools, the
+    # listener, the pantograph and the bag writer one CPU of the two
+    parameters = ['-p', 'scenario:=seed_tgv', '-p', 'spans:=12', '-p', 'real_time:=true', '-p', 'busy_wait:=false']
     catenary = ros.start('ros2', 'run', 'catenary_sim', 'catenary_node', '--ros-args', *parameters,
                          '-p', f'out:={tmp_path / "run"}', name='catenary')
     # before the pantograph comes, the catenary waits for it (the start-up timeout): its node and parameters
@@ -191,11 +206,6 @@ def test_ros2_run_nodes_lockstep_and_show_in_the_graph(ros_on, tmp_path):
                            '--spans', '12', '--index', '0', name='pantograph')
     ros.wait_for_output('catenary', 'step 1', 60)
     assert '/pantograph_0/pantograph_node' in ros.ros2('node', 'list', '--no-daemon')
-    hz_started = time.time_ns()
-    rates = subprocess.run(['timeout', '-s', 'INT', '5', 'ros2', 'topic', 'hz', '/clock'], env=ros.environment,
-                           text=True, capture_output=True).stdout
-    hz_ended = time.time_ns()
-    measured = [float(rate) for rate in re.findall(r'average rate: ([\d.]+)', rates)]
     # a second pantograph node given only its index as a parameter lands in its own namespace (made again
     # there once the parameter is read); it belongs to no run here and is stopped at the test's end
     ros.start('ros2', 'run', 'catenary_sim', 'pantograph_node', '--ros-args', '-p', 'index:=1', '-p',
@@ -208,16 +218,20 @@ def test_ros2_run_nodes_lockstep_and_show_in_the_graph(ros_on, tmp_path):
     assert listener.wait(timeout=60) == 0, ros.output('listener')
     # the use_sim_time node read our /clock: the run's time (from 0, not the wall's 1.7e9 s), never going
     # back, to the run's last step (12 spans of 63 m at 250 km/h: 10.9 s)
-    wall, clock = np.array([line.split() for line in ros.output('listener').split('\n') if line], dtype=np.int64).T
+    _, clock = np.array([line.split() for line in ros.output('listener').split('\n') if line], dtype=np.int64).T
     summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
     assert summary['complete'] and summary['loop_timing']['paced']
     assert np.all(np.diff(clock) >= 0) and clock[-1] == round((summary['exchange_steps'] - 1) * 1e6)
-    # ros2 topic hz reads the rate the run kept while it listened (one /clock per step of 1 ms: the listener's
-    # clock advance over that wall time), within 25 %: hz averages over its own window (and on a loaded
-    # machine the paced run falls behind 1 kHz: 215 Hz was seen with the suite's other worker busy)
-    during = (wall >= hz_started) & (wall <= hz_ended)
-    kept = np.ptp(clock[during]) / np.ptp(wall[during]) * 1000.0
-    assert measured and measured[-1] <= 1050.0 and abs(measured[-1] - kept) < 0.25 * kept, (rates, kept)
+    # the run kept its pace, at most 1 kHz: the median of its rate between its lock-step statuses (every 100
+    # steps, with the wall time); on a loaded machine, or where rclpy's round trip takes over 1 ms, it falls
+    # behind (215 Hz was seen with the suite's other worker busy, 565-710 Hz on an idle machine here). Until
+    # 0.11.0 `ros2 topic hz /clock` was to read that rate: it has no --no-daemon, a ros2 daemon it had
+    # spawned in an earlier run answered 'topic [/clock] does not appear to be published yet', and with the
+    # daemon stopped first it still printed no rate within 5-8 s in most runs here (as `ros2 topic echo
+    # --no-daemon` found no type for /catenary/lockstep while `ros2 topic list` listed it): the use_sim_time
+    # listener above is the ROS node that reads the run's data
+    kept = float(np.median(_lockstep_rates(tmp_path / 'run')))
+    assert 100.0 < kept <= 1050.0, kept
     # over rclpy as in one process, bit for bit
     reference = _in_process('seed_tgv', tmp_path / 'reference', {'line.spans': 12})
     assert np.array_equal(_forces(tmp_path / 'run'), _forces(reference))
