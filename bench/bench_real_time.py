@@ -12,8 +12,9 @@ p50 / p99 / p99.9 / max and the catenary's own compute per step p50 / p99 / max,
 runs' pacing (LoopTiming, spinning as a pinned loop does unless ``--no-busy-wait``) with no work at all for as
 long, its misses and how late it wakes for a step; and (0') the same pacing on the same CPU with, in each step,
 a bare round trip to another Python process (a datagram on loopback, sent back at once by a process that
-sleeps in its socket as the emulated rig does): what a peer process alone costs on this machine, with no
-message built, no model and no DDS, the floor under (b) and (c). Nothing else should run on the machine.
+sleeps in its socket on the loop's CPU, as the emulated rig and the pantograph node do): what a peer process
+alone costs on this machine, with no message built, no model and no DDS, the floor under (b) and (c). Nothing
+else should run on the machine.
 
     python bench/bench_real_time.py [--scenario en50318_2002_like] [--window 6] [--duration 60] [--no-busy-wait]
 """
@@ -88,12 +89,14 @@ while (received := echo.recvfrom(64))[0] != b'end':
 def bare_round_trip(duration: float, busy_wait: bool, period: float = 1e-3) -> str:
     """(0'): the runs' pacing on the loop's CPU (the last) with a datagram's round trip to the ECHO process in
     each step: a table row with the misses and the round trip p50 / p99 / p99.9 / max in the latency column."""
+    loop_cpu = max(os.sched_getaffinity(0))
     echo = subprocess.Popen([sys.executable, '-c', ECHO], stdout=subprocess.PIPE, text=True)
+    os.sched_setaffinity(echo.pid, {loop_cpu})              # beside the loop, as a paced run's peers are
     link = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         link.connect(('127.0.0.1', int(echo.stdout.readline())))
         link.settimeout(1.0)
-        timing = LoopTiming(period, pace=True, busy_wait=busy_wait, cpu=max(os.sched_getaffinity(0)))
+        timing = LoopTiming(period, pace=True, busy_wait=busy_wait, cpu=loop_cpu)
         steps = round(duration / period)
         timing.start()
         try:

@@ -25,6 +25,12 @@ from catenary_sim.simulation import RunError, RunSettings, exchange_steps, make_
 from catenary_sim.transport import NetworkTransport
 
 
+DISCOVERY = 1.0
+"""s from a catenary node's start (its transport just made) before it takes the graph's word that no other run
+is on the domain; its set-up, about 0.4 s, is most of it. Another run's writers are seen only once discovery has
+run: on a loaded machine after the set-up (a CI run's second catenary was refused only after it had made its
+bag)."""
+
 RESEND = 0.25
 """s without any message after which the current step's uplift is sent again to who has not answered."""
 
@@ -102,10 +108,20 @@ def serve_catenary(scenario: Scenario, settings: RunSettings, directory: Path, t
                     on_fault(reason)
                 raise PeerSilent(reason)
 
+    discovering = time.monotonic() + DISCOVERY
+
+    def prepare() -> None:
+        """Before the endpoints and the bag: refuse another run seen in the graph, looking for
+        ``DISCOVERY`` s from when this node began at least."""
+        refuse_another_catenary(transport, count)
+        while time.monotonic() < discovering:
+            time.sleep(0.05)
+            refuse_another_catenary(transport, count)
+
     # before its endpoints exist (over rclpy a second writer on a topic makes every message on it foreign)
     # and again until the pantographs are matched
     return record_run(scenario, settings, directory, transport, drive, progress, real_time, hil=hil,
-                      prepare=lambda: refuse_another_catenary(transport, count))
+                      prepare=prepare)
 
 
 def serve_pantograph(scenario: Scenario, settings: RunSettings, index: int, transport: NetworkTransport,

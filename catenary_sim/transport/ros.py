@@ -49,6 +49,12 @@ def ros_class(msgtype: str) -> type:
     return getattr(importlib.import_module(f'{package}.{kind}'), name)
 
 
+OWN_PUBLISHER_WAIT = 2.0
+"""s a transport waits for the graph to list its first publisher, whose GID names its own participant: not
+at once on a loaded machine (a CI run's catenary, its own participant unknown, took its own writers for
+another run's and refused to start)."""
+
+
 class RclpyTransport:
     """One rclpy node; the same calls as the DDS transport. rclpy is initialised with the first of them in
     a process and shut down when the last is closed."""
@@ -105,8 +111,10 @@ class RclpyTransport:
         publisher = self.node.create_publisher(ros_class(msgtype), topic,
                                                self._lossless_qos if lossless else self._qos)
         self._publishers[topic] = publisher
-        if self.participant is None:   # the graph lists a node's own publisher as soon as it is made
-            new = self._publisher_gids(topic) - before
+        if self.participant is None:   # the graph lists a node's own publisher soon after it is made
+            deadline = time.monotonic() + OWN_PUBLISHER_WAIT
+            while not (new := self._publisher_gids(topic) - before) and time.monotonic() < deadline:
+                time.sleep(0.005)
             self.participant = participant_of(new.pop()) if len(new) == 1 else None
         return lambda message: publisher.publish(m.serialize(message, msgtype))
 
