@@ -104,8 +104,7 @@ class LoopTiming:
             gc.freeze()
             gc.disable()
             sys.setswitchinterval(self.SWITCH_INTERVAL)
-            for tid in pinned:
-                os.sched_setaffinity(tid, {self.cpu})
+            set_affinity(pinned, {self.cpu})
         self._origin = time.perf_counter()
 
     def stop(self) -> None:
@@ -116,8 +115,7 @@ class LoopTiming:
         (enabled, interval, affinities), self._saved = self._saved, None
         sys.setswitchinterval(interval)
         for tid, cpus in affinities.items():
-            with contextlib.suppress(ProcessLookupError):
-                os.sched_setaffinity(tid, cpus)
+            set_affinity([tid], cpus)
         gc.unfreeze()
         if enabled:
             gc.enable()
@@ -181,6 +179,14 @@ def native_threads() -> list[int]:
         return []
 
 
+def set_affinity(threads: list[int], cpus: set[int]) -> None:
+    """Run the threads (Linux thread ids; 0: the calling one) on ``cpus`` only; one that has ended since is
+    left out."""
+    for tid in threads:
+        with contextlib.suppress(ProcessLookupError):
+            os.sched_setaffinity(tid, cpus)
+
+
 def pin_peer(settings: RunSettings, real_time: bool) -> int | None:
     """A peer process of a paced run on this machine (a pantograph node, an emulated rig) runs, every thread
     of it and those it starts later, on the CPU the catenary pins its loop to (``cpu_split``: the last one),
@@ -190,11 +196,8 @@ def pin_peer(settings: RunSettings, real_time: bool) -> int | None:
     0.73-1.59 → 0.61-0.69 ms); relayed over UDP to an emulated rig, 246-507 against 1-11 (README, Real time).
     Returns the CPU, or None where the run's loop is not pinned."""
     cpu = cpu_split(settings, real_time)[1]
-    if cpu is not None:
-        os.sched_setaffinity(0, {cpu})              # threads started from now on inherit it
-        for tid in (*native_threads(), *(thread.native_id for thread in threading.enumerate())):
-            with contextlib.suppress(ProcessLookupError):
-                os.sched_setaffinity(tid, {cpu})
+    if cpu is not None:                             # the calling thread first: those it starts inherit it
+        set_affinity([0, *native_threads(), *(thread.native_id for thread in threading.enumerate())], {cpu})
     return cpu
 
 
