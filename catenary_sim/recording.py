@@ -239,7 +239,7 @@ class ProcessBagRecorder:
         if cpus:
             os.sched_setaffinity(self._process.pid, cpus)
         try:
-            self._send(custom_data)
+            self._send(self._pickled(custom_data))
             opened = self._next_status(block=True)
         except BaseException:
             self._process.kill()
@@ -282,20 +282,26 @@ class ProcessBagRecorder:
             raise RecordingError(self._ended(final))
 
     def _flush(self) -> None:
+        """Send the batch. It leaves the batch only once pickled: an interrupt while it is pickled (most of a
+        flush) leaves it whole for ``close`` to send (a CI run's SIGTERM there lost a batch, 24 steps)."""
         if self._batch:
-            batch, self._batch = self._batch, []
+            data = self._pickled(self._batch)
+            self._batch = []
             try:
-                self._send(batch)
+                self._send(data)
             except BrokenPipeError:
                 self._problem = self._problem or self._ended(None)
 
-    def _send(self, payload: Any) -> None:
-        """One frame to the writer. An interrupt (Ctrl-C) in the middle of the write may leave the frame cut
-        short: then nothing more is sent, and the writer drops the cut frame at the end of the stream and
-        closes the bag with what came before it."""
+    @staticmethod
+    def _pickled(payload: Any) -> bytes:
+        return pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL)
+
+    def _send(self, data: bytes) -> None:
+        """One frame (a pickled payload) to the writer. An interrupt (Ctrl-C) in the middle of the write may
+        leave the frame cut short: then nothing more is sent, and the writer drops the cut frame at the end of
+        the stream and closes the bag with what came before it."""
         if self._cut:
             return
-        data = pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL)
         frame = memoryview(FRAME_LENGTH.pack(len(data)) + data)
         try:
             while frame:                      # a write to a pipe may take part of it
