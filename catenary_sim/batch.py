@@ -185,6 +185,7 @@ def _exchange_all(runs: list[BatchRun], dynamics: CatenaryDynamics, u: np.ndarra
             if run.step == run.side.steps:
                 run.finished = True
                 run.record_status()
+            run.bag.hand_over()
         keep = [r for r, run in enumerate(going) if not run.finished]
         going, u, v, a, held = [going[r] for r in keep], u[keep], v[keep], a[keep], held[keep]
         if progress:
@@ -214,10 +215,7 @@ def _exchange(run: BatchRun, step: int, positions: np.ndarray, wire: WireState,
                for i in range(len(run.pantographs))]
     for i, message in enumerate(uplifts):
         run.record(uplift_topic(i), message, m.UPLIFT)
-    for topic, message in run.messages.wire_states(step, displacement):
-        run.record(topic, message)
-    if step % run.messages.status_every == 0:
-        run.record_status()
+    run.record('/clock', run.messages.clock(step))
     answers = []
     for i, pantograph in enumerate(run.pantographs):
         answer = pantograph.contact_force(wire.height[i], wire.velocity[i])
@@ -231,6 +229,11 @@ def _exchange(run: BatchRun, step: int, positions: np.ndarray, wire: WireState,
         if (problem := contact_force_problem(i, message.force, run.limits)) is not None:
             run.hold(*problem)
         forces[i] = message.force
+    if not run.finished:                               # every answer in: the wire's state, as the node sends it
+        for topic, message in run.messages.wire_states(step, displacement):
+            run.record(topic, message)
+        if step % run.messages.status_every == 0:
+            run.record_status()
     return forces
 
 

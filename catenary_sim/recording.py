@@ -32,8 +32,12 @@ from catenary_sim.bag_writer import FRAME_LENGTH, BagFile, RecordingError
 from catenary_sim.statistics import ForceSeries
 
 BATCH = 100
-"""Messages handed to the writer thread at a time: waking it per message costs the loop more than writing,
-and larger batches hold the interpreter longer at a time (deadline misses in real-time runs)."""
+"""Messages handed to the writer at a time (``hand_over``, between steps): waking it per message costs the
+loop more than writing, and larger batches hold the interpreter longer at a time (deadline misses in
+real-time runs)."""
+MAX_BATCH = 4 * BATCH
+"""Messages a recorder holds before ``write`` hands them over itself (a loop that does not call
+``hand_over``, or a step that makes many): bounded memory."""
 SCENARIO_KEY = 'catenary_sim.scenario'
 SETTINGS_KEY = 'catenary_sim.settings'
 HIL_KEY = 'catenary_sim.hil'
@@ -173,9 +177,17 @@ class BagRecorder:
             return
         self._batch.append((topic, msgtype, message, stamp_ns))
         self.count += 1
+        if len(self._batch) >= MAX_BATCH:
+            self._send_batch()
+
+    def hand_over(self) -> None:
+        """Between steps: hand the writer thread the batch once it holds BATCH messages."""
         if len(self._batch) >= BATCH:
-            self._queue.put(self._batch)
-            self._batch = []
+            self._send_batch()
+
+    def _send_batch(self) -> None:
+        self._queue.put(self._batch)
+        self._batch = []
 
     def _drain(self) -> None:
         while (batch := self._queue.get()) is not None:
@@ -250,7 +262,7 @@ class ProcessBagRecorder:
             raise RecordingError(self._ended(opened))
 
     def write(self, topic: str, msgtype: str, message: Any, stamp_ns: int) -> None:
-        """Serialise one message and queue it (sent to the writer in batches of BATCH). RecordingError,
+        """Serialise one message and queue it (sent to the writer in batches: ``hand_over``). RecordingError,
         once, after the writer said a write failed; then the messages are dropped."""
         if self._problem is not None:
             if not self._reported:
@@ -259,10 +271,19 @@ class ProcessBagRecorder:
             return
         self._batch.append((topic, msgtype, stamp_ns, m.serialize(message, msgtype)))
         self.count += 1
+        if len(self._batch) >= MAX_BATCH:
+            self._send_batch()
+
+    def hand_over(self) -> None:
+        """Between steps: send the writer the batch once it holds BATCH messages (its pickling and the pipe
+        write, about 0.1 ms, then fall outside any step's round trip)."""
         if len(self._batch) >= BATCH:
-            self._flush()
-            if (status := self._next_status(block=False)) is not None and 'error' in status:
-                self._problem = status['error']
+            self._send_batch()
+
+    def _send_batch(self) -> None:
+        self._flush()
+        if (status := self._next_status(block=False)) is not None and 'error' in status:
+            self._problem = status['error']
 
     def close(self) -> None:
         """Send what is queued, close the pipe and wait for the writer to finalise the bag (the writer's
@@ -350,6 +371,9 @@ class MessageCounter:
 
     def write(self, topic: str, msgtype: str, message: Any, stamp_ns: int) -> None:
         self.count += 1
+
+    def hand_over(self) -> None:
+        """Nothing to hand over."""
 
     def close(self) -> None:
         """Nothing to finalise."""

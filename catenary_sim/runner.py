@@ -115,7 +115,8 @@ def record_run(scenario: Scenario, settings: RunSettings, directory: Path, trans
     # the node before the bag: an interrupt while it is made (DDS entities, tens of ms to seconds on a busy
     # machine) leaves no bag without a summary behind
     writer, loop_cpu, writer_cpus = cpu_split(settings, real_time)
-    node = CatenaryNode(side, transport, record, real_time=real_time, cpu=loop_cpu)
+    node = CatenaryNode(side, transport, record, real_time=real_time, cpu=loop_cpu,
+                        between_steps=lambda: bags[0].hand_over())
     with open_recorder(directory, custom, bag, writer, writer_cpus) as recorder:
         bags.append(recorder)
         setup = time.perf_counter() - started

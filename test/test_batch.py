@@ -23,7 +23,8 @@ def _same_series(batch_directory, single_directory, pantographs):
         a, b = batched.series(index, 1e-3), alone.series(index, 1e-3)
         for name in ('time', 'position', 'force', 'wire_height', 'wire_velocity', 'head_height'):
             assert np.array_equal(getattr(a, name), getattr(b, name)), name
-        assert np.array_equal(a.support_uplift, b.support_uplift)
+        # NaN where a step has no supports: the step a safe hold stops at its answer sends none
+        assert np.array_equal(a.support_uplift, b.support_uplift, equal_nan=True)
 
 
 def test_each_batched_run_equals_the_same_run_alone(scenarios, tmp_path):

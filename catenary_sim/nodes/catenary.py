@@ -255,17 +255,20 @@ class CatenaryMessages:
                                          position=float(position), height=float(height),
                                          velocity=float(velocity))
 
+    def clock(self, step: int) -> Any:
+        """/clock at t_k."""
+        return m.message_class(m.CLOCK)(clock=m.stamp(step * self._exchange_ns))
+
     def wire_states(self, step: int, displacement: Callable[[np.ndarray], np.ndarray]) -> list[tuple[str, Any]]:
-        """(topic, message) for /clock and the contact wire's state at step k; ``displacement(nodes)`` gives
-        the contact wire's displacement (m) at mesh nodes."""
+        """(topic, message) for the contact wire's state at step k; ``displacement(nodes)`` gives the contact
+        wire's displacement (m) at mesh nodes."""
         stamp = step * self._exchange_ns
         topics = ['/catenary/supports'] + (['/catenary/state'] if step % self._snapshot_every == 0 else [])
         state_class = m.message_class(m.CATENARY_STATE)
         nodes = {'/catenary/supports': self.support_nodes, '/catenary/state': self.snapshot_nodes}
-        return [('/clock', m.message_class(m.CLOCK)(clock=m.stamp(stamp)))] + [
-            (topic, state_class(header=m.header(stamp, FRAME), step=step,
-                                position=self._node_positions[topic] + self._dynamics.origin,
-                                uplift=displacement(nodes[topic]))) for topic in topics]
+        return [(topic, state_class(header=m.header(stamp, FRAME), step=step,
+                                    position=self._node_positions[topic] + self._dynamics.origin,
+                                    uplift=displacement(nodes[topic]))) for topic in topics]
 
     def status(self, step: int, pantographs: int, counts: dict[str, int], wall: float) -> Any:
         """The lock-step status at step k after ``wall`` s of wall-clock time."""
@@ -303,10 +306,13 @@ class CatenaryNode:
 
     def __init__(self, side: CatenarySide, transport: Transport, record: Record,
                  snapshot_period: float = 0.02, status_period: float = 0.1, snapshot_spacing: float = 1.0,
-                 real_time: bool = False, cpu: int | None = None):
+                 real_time: bool = False, cpu: int | None = None, between_steps: Callable[[], None] | None = None):
         """``real_time``: pace the steps to the wall clock (step k published at t0 + k·Δtₓ), on CPU ``cpu``
-        alone where given; the loop's timing statistics are kept in ``timing`` either way."""
+        alone where given; the loop's timing statistics are kept in ``timing`` either way.
+        ``between_steps()``: called once a step is done, before the next is waited for, outside any round
+        trip (the recorder hands its batch over there)."""
         self.side = side
+        self.between_steps = between_steps
         self.timing = LoopTiming(side.settings.exchange_step, pace=real_time, max_misses=side.settings.max_misses,
                                  cpu=cpu, busy_wait=side.settings.busy_wait)
         self.record = record
@@ -410,6 +416,7 @@ class CatenaryNode:
 
     def _advance(self) -> None:
         self.timing.answered(self.step)
+        self._publish_wire_states()
         forces = np.array([f.force for f in self._forces])
         began = time.perf_counter()
         self.side.advance(self.step, forces)
@@ -423,8 +430,10 @@ class CatenaryNode:
         if self.step == self.side.steps:
             self.finished = True
             self._publish_status()
-        else:
-            self._publish_step()
+            return
+        if self.between_steps is not None:
+            self.between_steps()
+        self._publish_step()
 
     def _publish_step(self) -> None:
         self.timing.wait_for(self.step)
@@ -442,6 +451,12 @@ class CatenaryNode:
             self.record(uplift_topic(i), m.UPLIFT, message, stamp)
             self._last_uplift[i] = message
             publish(message)
+        self._send('/clock', self.messages.clock(self.step))
+
+    def _publish_wire_states(self) -> None:
+        """The step's contact wire (the supports, a snapshot) and lock-step status, once every answer is in
+        and before the catenary moves on: what a pantograph does not wait for stays out of its round trip
+        (PantoCat's window relayed over UDP: publishing to the command out p99 0.23 ms with them)."""
         for topic, message in self.messages.wire_states(self.step, self.side.dynamics.contact_wire_displacement):
             self._send(topic, message)
         if self.step % self.messages.status_every == 0:
