@@ -21,9 +21,10 @@ from typing import Any
 import numpy as np
 
 from catenary_sim import __version__
+from catenary_sim import messages as m
 from catenary_sim.config import Scenario
 from catenary_sim.model import build_model
-from catenary_sim.nodes.catenary import CatenaryNode, SafeHoldError
+from catenary_sim.nodes.catenary import REHEARSAL_STEPS, CatenaryNode, SafeHoldError
 from catenary_sim.nodes.pantograph import PantographNode
 from catenary_sim.nodes.relay import SERVICE_WAIT, RelayNode, RelaySettings, make_relay
 from catenary_sim.bag_writer import RecordingError, describe_error
@@ -97,6 +98,8 @@ def record_run(scenario: Scenario, settings: RunSettings, directory: Path, trans
     side = CatenarySide(build_model(scenario, window_spans(scenario.line)), settings)
     if prepare is not None:
         prepare()
+    if real_time:
+        rehearse(side, scenario, settings)
     # only the steps about the analysis window are kept: bounded memory on endless lines, the same statistics
     collector = SeriesCollector(kept_positions(scenario.line.analysis_window, settings.speed, settings.exchange_step))
     run_id = secrets.token_hex(RUN_ID_BYTES)
@@ -159,6 +162,25 @@ def record_run(scenario: Scenario, settings: RunSettings, directory: Path, trans
     if failure is not None:
         raise failure
     return RunResult(directory, summary)
+
+
+def rehearse(side: CatenarySide, scenario: Scenario, settings: RunSettings, steps: int = REHEARSAL_STEPS) -> None:
+    """The run's first ``steps`` exchange steps in this process, on copies (the catenary's, the scenario's
+    pantographs), every message built, serialised and collected, none sent or kept: the loop's Python is
+    then specialised before a paced run's first step (REHEARSAL_STEPS)."""
+    transport = InProcessTransport()
+    collector = SeriesCollector()
+
+    def record(topic: str, msgtype: str, message: Any, stamp_ns: int) -> None:
+        m.serialize(message, msgtype)
+        collector.add(topic, message)
+
+    node = CatenaryNode(side.twin(), transport, record)
+    for i, pantograph in enumerate(make_pantographs(scenario, settings)):
+        PantographNode(i, pantograph, transport)
+    node.start()
+    while node.step < steps and not node.finished:
+        transport.spin_once(max_messages=1)
 
 
 def write_summary(directory: Path, summary: dict[str, Any]) -> None:

@@ -7,6 +7,7 @@ same calls in the same order on the same objects, message by message, so both gi
 """
 from __future__ import annotations
 
+import copy
 import math
 import os
 from dataclasses import dataclass
@@ -247,6 +248,14 @@ class CatenarySide:
 
         self.start_forces = self.dynamics.start_in_equilibrium(self.start_positions, static_forces)
         """Contact forces (N) of the static start, pantograph 0 first."""
+
+    def twin(self) -> CatenarySide:
+        """A copy with a state of its own, to rehearse on: the model and the static solver (read only in a
+        step) are shared, not copied."""
+        stepper = self.dynamics.stepper
+        shared = [self.model, self.dynamics.__dict__.get('_statics'), getattr(stepper, '_lu', None),
+                  getattr(stepper, '_mass_lu', None)]
+        return copy.deepcopy(self, {id(item): item for item in shared if item is not None})
 
     def run_in(self) -> Array:
         """Distance (m) each pantograph runs before the analysis window, pantograph 0 (the shortest) first."""

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from catenary_sim.cli import main
 from catenary_sim.nodes.catenary import LoopTiming, native_threads
 from conftest import dds_domain
@@ -183,3 +185,79 @@ def test_a_paced_runs_peer_runs_every_thread_on_the_loops_cpu():
             f'done.set(); later.join(); transport.close()')
     printed = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True).stdout
     assert printed.split() == ['None', 'None', 'True', 'True', 'True', 'True'], printed
+
+
+def _specialised_in_a_fresh_process(code: str) -> list[str]:
+    """What ``code`` prints, run in a fresh interpreter with ``specialised(function)``: whether CPython has
+    specialised the function's bytecode (3.11's adaptive interpreter does so after its first calls)."""
+    import subprocess
+    import sys
+    if sys.version_info < (3, 11):
+        pytest.skip('no specialising interpreter before CPython 3.11')
+    prelude = ('import dis\n'
+               'def specialised(function):\n'
+               '    return [i.opname for i in dis.get_instructions(function, adaptive=True)] != '
+               '[i.opname for i in dis.get_instructions(function)]\n')
+    return subprocess.run([sys.executable, '-c', prelude + code], capture_output=True, text=True,
+                          check=True).stdout.split()
+
+
+def test_a_paced_runs_catenary_rehearses_its_steps_on_copies_first():
+    # Until CPython had specialised the loop's bytecode a process's first steps ran 1.5-3x slower: relayed
+    # over UDP to the emulated rig, steps 1-9 of every paced run missed their deadlines. The catenary's
+    # process rehearses the run's first steps on copies: the loop's code is specialised, and neither the
+    # catenary nor anything else has moved or been sent.
+    printed = _specialised_in_a_fresh_process(
+        'from catenary_sim.config import load_scenario\n'
+        'from catenary_sim.model import build_model\n'
+        'from catenary_sim.nodes.catenary import CatenaryNode, CatenaryMessages\n'
+        'from catenary_sim.nodes.pantograph import PantographNode\n'
+        'from catenary_sim.runner import rehearse\n'
+        'from catenary_sim.simulation import CatenarySide, RunSettings\n'
+        's = load_scenario("seed_tgv"); settings = RunSettings.from_scenario(s, pantographs=2, spacing=20.0)\n'
+        'side = CatenarySide(build_model(s), settings); state = side.dynamics.stepper.state\n'
+        'before = (state.u.copy(), state.v.copy(), state.step)\n'
+        'loop = [CatenaryNode._publish_step, CatenaryNode._advance, CatenaryMessages.wire_states, '
+        'PantographNode._respond]\n'
+        'print(*map(specialised, loop))\n'
+        'rehearse(side, s, settings)\n'
+        'print(*map(specialised, loop), (state.u == before[0]).all(), (state.v == before[1]).all(), '
+        'state.step == before[2], side.dynamics.stepper.state is state)\n')
+    assert printed == ['False'] * 4 + ['True'] * 8, printed
+
+
+def test_a_paced_runs_pantograph_node_and_rig_rehearse_their_answers_on_copies():
+    # The same for the peers: a pantograph node answers uplifts on a copy of its pantograph, the emulated rig
+    # commands on a copy of its rig through the protocol's encoding; both unmoved, nothing sent.
+    printed = _specialised_in_a_fresh_process(
+        'from catenary_sim.config import load_scenario\n'
+        'from catenary_sim.hil import protocol\n'
+        'from catenary_sim.nodes.pantograph import PantographNode\n'
+        'from catenary_sim.nodes.rig import RigResponder, UdpRigServer\n'
+        'from catenary_sim.rig import EmulatedRig, RigSettings\n'
+        'from catenary_sim.simulation import RunSettings, make_pantographs\n'
+        'from catenary_sim.transport.inprocess import InProcessTransport\n'
+        's = load_scenario("seed_tgv"); settings = RunSettings.from_scenario(s)\n'
+        'transport = InProcessTransport(); sent = []\n'
+        'transport.subscribe("/pantograph_0/contact_force", "catenary_msgs/msg/ContactForce", sent.append)\n'
+        'pantograph = make_pantographs(s, settings)[0]; node = PantographNode(0, pantograph, transport)\n'
+        'rig = UdpRigServer(lambda: RigResponder(EmulatedRig(make_pantographs(s, settings)[0], RigSettings(), '
+        '1e-3)), ("127.0.0.1", 0))\n'
+        'loop = [PantographNode._respond, protocol.encode, protocol.decode, EmulatedRig.measure]\n'
+        'print(*map(specialised, loop))\n'
+        'node.rehearse(pantograph.reference_height); rig.rehearse()\n'
+        'transport.spin_once(); rig_pantograph = rig.responder.rig.pantograph.stepper.state\n'
+        'print(*map(specialised, loop), node.expected_step == 0, sent == [], pantograph.stepper.state.step == 0, '
+        'rig.responder.expected_step == 0, rig_pantograph.step == 0, rig.counts == dict.fromkeys(rig.counts, 0))\n'
+        'rig.close()\n')
+    assert printed == ['False'] * 4 + ['True'] * 10, printed
+
+
+def test_only_a_paced_run_rehearses(tmp_path, monkeypatch):
+    import catenary_sim.runner as runner
+    rehearsed = []
+    monkeypatch.setattr(runner, 'rehearse', lambda side, scenario, settings: rehearsed.append(side.steps))
+    assert main(['run', 'seed_tgv', '--duration', '0.05', '--out', str(tmp_path / 'unpaced')]) == 0
+    assert rehearsed == []
+    assert main(['run', 'seed_tgv', '--duration', '0.05', '--real-time', '--out', str(tmp_path / 'paced')]) == 0
+    assert rehearsed == [50]

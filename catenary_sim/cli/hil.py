@@ -282,6 +282,8 @@ def _serve_rig(args: argparse.Namespace, stop: threading.Event | None, transport
             server = UdpRigServer(new_responder, (host, port + args.index if port else 0), key, refused)
         except OSError as error:
             raise RunError(f'--listen: {error}') from None
+        if args.real_time:
+            server.rehearse()
         print(f'{label}: listening on udp {server.address[0]}:{server.address[1]}', flush=True)
         if pinned:
             print(pinned, flush=True)

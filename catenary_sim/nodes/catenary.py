@@ -227,6 +227,20 @@ CATENARY_TOPICS = {'/clock': m.CLOCK, '/catenary/supports': m.CATENARY_STATE, '/
 """The catenary's own topics and their message types (beside each pantograph's uplift)."""
 
 
+REHEARSAL_STEPS = 20
+"""Exchange steps each process of a paced run makes on copies before the run (``--real-time``), nothing
+sent: CPython specialises a function's bytecode only after its first calls, and a process's first steps
+ran 1.5-3× slower until then; over UDP to the emulated rig steps 1-9 of every run missed their deadlines
+(README, Real time)."""
+
+
+def uplift_message(step: int, stamp_ns: int, position: float, height: float, velocity: float) -> Any:
+    """The catenary's Uplift of step ``step`` at the contact point ``position`` (m): the wire's height (m)
+    and rate (m/s) there."""
+    return m.message_class(m.UPLIFT)(header=m.header(stamp_ns, FRAME), step=step, position=float(position),
+                                     height=float(height), velocity=float(velocity))
+
+
 class CatenaryMessages:
     """The catenary side's messages of a run, built one way wherever they are made: the node publishes and
     records them, a batch of runs (catenary_sim.batch) records them alone. At step k: each pantograph's
@@ -251,9 +265,7 @@ class CatenaryMessages:
         self.status_every = max(1, round(status_period / side.settings.exchange_step))
 
     def uplift(self, step: int, position: float, height: float, velocity: float) -> Any:
-        return m.message_class(m.UPLIFT)(header=m.header(step * self._exchange_ns, FRAME), step=step,
-                                         position=float(position), height=float(height),
-                                         velocity=float(velocity))
+        return uplift_message(step, step * self._exchange_ns, position, height, velocity)
 
     def clock(self, step: int) -> Any:
         """/clock at t_k."""

@@ -6,13 +6,15 @@ relay (catenary_sim.nodes.relay) with a controller's measurement.
 """
 from __future__ import annotations
 
+import copy
 from typing import Any, Protocol
 
 from catenary_sim import messages as m
-from catenary_sim.nodes.catenary import (MAX_FOREIGN, SAFE_HOLD_TOPIC, contact_force_topic, foreign_hold_reason,
-                                         hold_request_topic, uplift_topic)
+from catenary_sim.nodes.catenary import (MAX_FOREIGN, REHEARSAL_STEPS, SAFE_HOLD_TOPIC, contact_force_topic,
+                                         foreign_hold_reason, hold_request_topic, uplift_message, uplift_topic)
 from catenary_sim.pantograph import ContactState
 from catenary_sim.transport import IN_PROCESS, Transport
+from catenary_sim.transport.inprocess import InProcessTransport
 
 
 def contact_force_message(index: int, step: int, stamp_ns: int, answer: ContactState) -> Any:
@@ -117,3 +119,10 @@ class PantographNode(PantographEndpoint):
         answer = self.pantograph.contact_force(uplift.height, uplift.velocity)
         self._answer(uplift, answer)
         self.pantograph.advance(answer.force)
+
+    def rehearse(self, height: float, steps: int = REHEARSAL_STEPS) -> None:
+        """Answer ``steps`` uplifts of a still wire at ``height`` (m) on a copy, in this process, nothing
+        sent: the answer's Python is then specialised before a paced run's first step (REHEARSAL_STEPS)."""
+        twin = PantographNode(self.index, copy.deepcopy(self.pantograph), InProcessTransport())
+        for step in range(steps):
+            twin.on_uplift(uplift_message(step, step, 0.0, height, 0.0))

@@ -125,17 +125,21 @@ def serve_catenary(scenario: Scenario, settings: RunSettings, directory: Path, t
 
 
 def serve_pantograph(scenario: Scenario, settings: RunSettings, index: int, transport: NetworkTransport,
-                     timeout: float, startup_timeout: float, relay: RelaySettings | None = None
-                     ) -> PantographEndpoint:
+                     timeout: float, startup_timeout: float, relay: RelaySettings | None = None,
+                     rehearse: bool = False) -> PantographEndpoint:
     """Pantograph ``index`` of a run whose catenary runs in another process, simulated by the scenario's
     model or, with ``relay``, relaying to a controller; returns once it has answered every step of the run
-    or a safe hold came (``held``)."""
+    or a safe hold came (``held``). ``rehearse`` (a paced run): the model first answers REHEARSAL_STEPS
+    uplifts on a copy (``PantographNode.rehearse``)."""
     if not 0 <= index < settings.pantographs:
         raise ValueError(f'index: got {index}; expected 0 to {settings.pantographs - 1} for '
                          f'{settings.pantographs} pantograph(s)')
     node: PantographEndpoint
     if relay is None:
-        node = PantographNode(index, make_pantographs(scenario, settings)[index], transport)
+        pantograph = make_pantographs(scenario, settings)[index]
+        node = PantographNode(index, pantograph, transport)
+        if rehearse:
+            node.rehearse(pantograph.reference_height)
     else:
         node = make_relay(index, relay, transport, settings.exchange_step, scenario,
                           settings.safety_limits, first_answer_timeout=startup_timeout)

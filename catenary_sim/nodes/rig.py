@@ -8,6 +8,7 @@ the service (over UDP: the session) with its reason.
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import threading
@@ -18,6 +19,7 @@ from catenary_sim.hil import protocol as p
 from catenary_sim.hil.links import FLOAT64_MULTI_ARRAY, STRING, WRENCH_STAMPED, DatagramSocket, RefusalCallback, \
     Session, step_of, wrench_message
 from catenary_sim.dynamics import exchange_step_ns
+from catenary_sim.nodes.catenary import REHEARSAL_STEPS
 from catenary_sim.nodes.relay import RelaySettings
 from catenary_sim.pantograph import PantographDynamics
 from catenary_sim.rig import EmulatedRig, RigSettings
@@ -105,6 +107,20 @@ class UdpRigServer:
                         return self.responder.held
                     self.session = None
                     self.responder = self.new_responder()
+
+    def rehearse(self, steps: int = REHEARSAL_STEPS) -> None:
+        """Answer ``steps`` commands at the head's reference height on a copy of the rig, each encoded and
+        decoded both ways as on the wire, nothing sent: the answer's Python is then specialised before a
+        paced run's first step (REHEARSAL_STEPS)."""
+        twin = copy.deepcopy(self.responder)
+        session, key = Session(0, self.address), self._datagrams.key
+        command = p.Command(twin.rig.pantograph.reference_height, 0.0)
+        for step in range(steps):
+            header, sent = p.decode(p.encode(session.header(command, step, step), command, key), key)
+            reading = twin.on_command(header.step, sent.position, sent.velocity)
+            if reading is not None:
+                answer = dataclasses.replace(reading, echo_ns=header.sent_ns)
+                p.decode(p.encode(session.header(answer, step, step), answer, key), key)
 
     def _take(self, header: p.Header, payload: p.Payload, sender: tuple[str, int]) -> None:
         """One valid datagram: into the session, or counted and dropped."""
