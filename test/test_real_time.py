@@ -261,3 +261,15 @@ def test_only_a_paced_run_rehearses(tmp_path, monkeypatch):
     assert rehearsed == []
     assert main(['run', 'seed_tgv', '--duration', '0.05', '--real-time', '--out', str(tmp_path / 'paced')]) == 0
     assert rehearsed == [50]
+
+
+def test_a_paced_runs_peer_holds_its_collector_once_set_up():
+    # The emulated rig's own collections took 25-70 us every 232 steps, and one early in a run 0.53 ms: a
+    # deadline missed. A peer serving a paced run collects once, freezes what is left and turns the collector
+    # off (as the paced loop does), in its own process.
+    import subprocess
+    import sys
+    code = ('import gc; from catenary_sim.nodes.catenary import hold_collector; a = []; a.append(a); del a; '
+            'print(gc.isenabled()); hold_collector(); print(gc.isenabled(), gc.get_freeze_count() > 0)')
+    printed = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True).stdout
+    assert printed.split() == ['True', 'False', 'True'], printed

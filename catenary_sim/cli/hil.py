@@ -240,7 +240,7 @@ def rig_emulator(args: argparse.Namespace, stop: threading.Event | None = None, 
 def _serve_rig(args: argparse.Namespace, stop: threading.Event | None, transport: Any) -> int:
     from catenary_sim.cli.run import scenario_from_args, settings_from_args
     from catenary_sim.dynamics import exchange_step_ns
-    from catenary_sim.nodes.catenary import pin_peer
+    from catenary_sim.nodes.catenary import hold_collector, pin_peer
     from catenary_sim.nodes.rig import RigResponder, TopicRigServer, UdpRigServer
     from catenary_sim.rig import EmulatedRig
     from catenary_sim.simulation import make_pantographs
@@ -284,6 +284,7 @@ def _serve_rig(args: argparse.Namespace, stop: threading.Event | None, transport
             raise RunError(f'--listen: {error}') from None
         if args.real_time:
             server.rehearse()
+            hold_collector()
         print(f'{label}: listening on udp {server.address[0]}:{server.address[1]}', flush=True)
         if pinned:
             print(pinned, flush=True)
@@ -302,6 +303,8 @@ def _serve_rig(args: argparse.Namespace, stop: threading.Event | None, transport
         print(f'{label}: on topics {topics["command"]} -> {topics["measurement"]}', flush=True)
         if pinned:
             print(pinned, flush=True)
+        if args.real_time:
+            hold_collector()
         idle = 0.0
         while responder.held is None and not (stop is not None and stop.is_set()):
             idle = 0.0 if transport.spin_once(timeout=0.1) else idle + 0.1

@@ -290,7 +290,7 @@ def pantograph_node_main(argv: Sequence[str] | None = None) -> int:
             print(f"pantograph_{args.index}: on CPU {cpu}, the catenary loop's", flush=True)
         try:
             node = serve_pantograph(scenario, settings, args.index, transport, args.timeout, args.startup_timeout,
-                                    relay, rehearse=args.real_time)
+                                    relay, real_time=args.real_time)
         finally:
             transport.close()
         if isinstance(node, RelayNode):

@@ -201,6 +201,17 @@ def pin_peer(settings: RunSettings, real_time: bool) -> int | None:
     return cpu
 
 
+def hold_collector() -> None:
+    """A peer process serving a paced run (a pantograph node, an emulated rig), its set-up done: its garbage
+    collected once, what is left frozen, and the collector off for the rest of the process, as the paced
+    loop's own is (LoopTiming.start; what a step makes is freed by reference counting). The emulated rig's
+    collections took 25-70 µs every 232 steps, and one early in a run 0.53 ms, a deadline missed (README,
+    Real time)."""
+    gc.collect()
+    gc.freeze()
+    gc.disable()
+
+
 def uplift_topic(index: int) -> str:
     return f'/pantograph_{index}/uplift'
 

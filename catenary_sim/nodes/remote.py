@@ -17,7 +17,7 @@ from typing import Any
 
 from catenary_sim.config import Scenario
 from catenary_sim.nodes.catenary import CATENARY_TOPICS, CatenaryNode, SafeHoldError, contact_force_topic, \
-    uplift_topic
+    hold_collector, uplift_topic
 from catenary_sim.nodes.pantograph import PantographEndpoint, PantographNode
 from catenary_sim.nodes.relay import SERVICE_WAIT, RelayNode, RelaySettings, make_relay
 from catenary_sim.runner import Progress, RunResult, record_run
@@ -126,11 +126,12 @@ def serve_catenary(scenario: Scenario, settings: RunSettings, directory: Path, t
 
 def serve_pantograph(scenario: Scenario, settings: RunSettings, index: int, transport: NetworkTransport,
                      timeout: float, startup_timeout: float, relay: RelaySettings | None = None,
-                     rehearse: bool = False) -> PantographEndpoint:
+                     real_time: bool = False) -> PantographEndpoint:
     """Pantograph ``index`` of a run whose catenary runs in another process, simulated by the scenario's
     model or, with ``relay``, relaying to a controller; returns once it has answered every step of the run
-    or a safe hold came (``held``). ``rehearse`` (a paced run): the model first answers REHEARSAL_STEPS
-    uplifts on a copy (``PantographNode.rehearse``)."""
+    or a safe hold came (``held``). ``real_time`` (serving a paced run): the model first answers
+    REHEARSAL_STEPS uplifts on a copy (``PantographNode.rehearse``), and the collector is off from the first
+    step on (``hold_collector``)."""
     if not 0 <= index < settings.pantographs:
         raise ValueError(f'index: got {index}; expected 0 to {settings.pantographs - 1} for '
                          f'{settings.pantographs} pantograph(s)')
@@ -138,7 +139,7 @@ def serve_pantograph(scenario: Scenario, settings: RunSettings, index: int, tran
     if relay is None:
         pantograph = make_pantographs(scenario, settings)[index]
         node = PantographNode(index, pantograph, transport)
-        if rehearse:
+        if real_time:
             node.rehearse(pantograph.reference_height)
     else:
         node = make_relay(index, relay, transport, settings.exchange_step, scenario,
@@ -150,6 +151,8 @@ def serve_pantograph(scenario: Scenario, settings: RunSettings, index: int, tran
                            all(transport.readers_matched()), startup_timeout,
                            f'the catenary node did not appear for /pantograph_{index}')
         node.catenary = sole_writer(transport, uplift_topic(index))
+        if real_time:
+            hold_collector()
         heard = time.monotonic()
         while node.expected_step < steps and node.held is None:
             if isinstance(node, RelayNode) and node.awaiting:
