@@ -200,3 +200,29 @@ def test_a_runs_progress_names_its_set_up_and_counts_its_steps(tmp_path, capsys)
                         'eigen-solution of the modes below 5 Hz: one scipy call, no progress) ...')
     assert lines[1].startswith('seed_tgv 250 km/h: set-up (') and lines[1].endswith(' s')
     assert lines[-1].startswith('seed_tgv 250 km/h: step 200/200 (100 %)')
+
+
+def test_a_steps_round_trip_holds_only_the_uplift_the_clock_and_the_answers(scenarios):
+    # The supports, the snapshot and the status, and the recorder's hand-over of a batch, went out with the
+    # uplift, inside the round trip the pantograph waits on (PantoCat's window relayed over UDP: 0.23-0.25 ms at
+    # p99 from the uplift's publishing to the command out, 0.07-0.08 without them). Each step's messages now
+    # come in that order: uplifts and /clock, the answers, then the wire's state and the status; the recorder's
+    # hand-over between the steps.
+    scenario = scenarios['seed_tgv']
+    settings = RunSettings.from_scenario(scenario, pantographs=2, spacing=40.0, end=90.0)
+    side = CatenarySide(build_model(scenario), settings)
+    transport = InProcessTransport()
+    order: list[tuple[int, str]] = []
+    node = CatenaryNode(side, transport, lambda topic, msgtype, message, stamp: order.append((node.step, topic)),
+                        between_steps=lambda: order.append((node.step, 'between steps')))
+    for index, pantograph in enumerate(make_pantographs(scenario, settings)):
+        PantographNode(index, pantograph, transport)
+    node.start()
+    while node.step < 21:
+        transport.spin_once(max_messages=1)
+    round_trip = [uplift_topic(0), uplift_topic(1), '/clock', contact_force_topic(0), contact_force_topic(1)]
+    for step, before, after in ((0, [], ['/catenary/supports', '/catenary/state', '/catenary/lockstep']),
+                                (1, ['between steps'], ['/catenary/supports']),
+                                (20, ['between steps'], ['/catenary/supports', '/catenary/state'])):
+        assert [topic for k, topic in order if k == step] == before + round_trip + after
+    assert [k for k, topic in order if topic == 'between steps'] == list(range(1, 22))
