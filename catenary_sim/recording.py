@@ -144,7 +144,23 @@ class SeriesCollector:
         return positions, uplift
 
 
-class BagRecorder:
+class _Batches:
+    """What both bag writers' loops share: messages kept in ``_batch`` and sent on (``_send_batch``) between
+    steps, or by ``write`` itself at MAX_BATCH."""
+
+    _batch: list[Any]
+
+    def hand_over(self) -> None:
+        """Between steps: send the writer the batch once it holds BATCH messages (for the writer process its
+        pickling and the pipe write, about 0.1 ms, then fall outside any step's round trip)."""
+        if len(self._batch) >= BATCH:
+            self._send_batch()
+
+    def _send_batch(self) -> None:
+        raise NotImplementedError
+
+
+class BagRecorder(_Batches):
     """Writes messages to a rosbag2 MCAP directory from a background thread, so the loop never waits on I/O.
 
     The thread serialises and writes under the loop's interpreter lock: in a loop paced to the wall clock
@@ -180,11 +196,6 @@ class BagRecorder:
         if len(self._batch) >= MAX_BATCH:
             self._send_batch()
 
-    def hand_over(self) -> None:
-        """Between steps: hand the writer thread the batch once it holds BATCH messages."""
-        if len(self._batch) >= BATCH:
-            self._send_batch()
-
     def _send_batch(self) -> None:
         self._queue.put(self._batch)
         self._batch = []
@@ -214,7 +225,7 @@ class BagRecorder:
         self.close()
 
 
-class ProcessBagRecorder:
+class ProcessBagRecorder(_Batches):
     """Writes messages to a rosbag2 MCAP directory from a process of its own (catenary_sim.bag_writer): the
     loop serialises each message (rosbags' CDR, about 9-12 µs) and hands them over a pipe in batches; the
     writing (MCAP, the file system) runs on another CPU, without the loop's interpreter lock. That is what a
@@ -272,12 +283,6 @@ class ProcessBagRecorder:
         self._batch.append((topic, msgtype, stamp_ns, m.serialize(message, msgtype)))
         self.count += 1
         if len(self._batch) >= MAX_BATCH:
-            self._send_batch()
-
-    def hand_over(self) -> None:
-        """Between steps: send the writer the batch once it holds BATCH messages (its pickling and the pipe
-        write, about 0.1 ms, then fall outside any step's round trip)."""
-        if len(self._batch) >= BATCH:
             self._send_batch()
 
     def _send_batch(self) -> None:
