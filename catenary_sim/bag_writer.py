@@ -1,19 +1,22 @@
 """Writing a bag: the file side of the recorders (BagFile: a rosbag2 MCAP directory written message by
 message, closed, or after a failure repaired; ``repair`` for a bag whose writer was killed), and the bag
-writer process of a run (recording.ProcessBagRecorder): ``python -m catenary_sim.bag_writer DIR``. It imports
-rosbags and mcap only, not scipy, so that the process starts in a few tenths of a second.
+writer process of a run (recording.ProcessBagRecorder): ``python -m catenary_sim.bag_writer``. It imports
+rosbags and mcap only, not scipy, so that the process starts in a few tenths of a second, and it is started
+before its bag is known (recording.BagWriterProcess), so that even those overlap the run's set-up.
 
-The process reads frames from stdin (FRAME_LENGTH: the bag's custom data, then batches of serialised
-messages), writes them to the rosbag2 directory DIR (BagFile) and reports on stdout, a JSON object
+The process reads frames from stdin (FRAME_LENGTH: the bag's directory and custom data, then batches of
+serialised messages), writes them to that rosbag2 directory (BagFile) and reports on stdout, a JSON object
 per line: ``opened``, then ``error`` once if a write failed (the rest is read and dropped), and at the end
 ``closed`` or ``failed`` (the RecordingError of the bag's closing, the part written repaired). When stdin
-ends (the run closed it, or the run's process died) it closes the bag and exits. Ctrl-C and SIGTERM are
+ends (the run closed it, or the run's process died) it closes the bag and exits; if it ends before the first
+frame, it exits having made nothing. Ctrl-C and SIGTERM are
 ignored: the run ends it by closing the pipe, so the bag is finalised whatever stops the run.
 """
 from __future__ import annotations
 
 import contextlib
 import json
+import os
 import pickle
 import signal
 import struct
@@ -29,8 +32,8 @@ from catenary_sim import messages as m
 
 
 FRAME_LENGTH = struct.Struct('<Q')
-"""A frame on the writer process's pipe: its length, then a pickled payload (the custom data, then batches
-of (topic, msgtype, stamp in ns, CDR bytes))."""
+"""A frame on the writer process's pipe: its length, then a pickled payload (the bag's directory and custom
+data, then batches of (topic, msgtype, stamp in ns, CDR bytes))."""
 
 
 class RecordingError(RuntimeError):
@@ -231,14 +234,14 @@ def report(status: dict[str, Any]) -> None:
         sys.stdout.flush()
 
 
-def main(argv: list[str] | None = None) -> int:
+def main() -> int:
     for number in (signal.SIGINT, signal.SIGTERM):
         signal.signal(number, signal.SIG_IGN)
-    directory, = sys.argv[1:] if argv is None else argv
     frames = sys.stdin.buffer
-    custom_data = read_frame(frames)
-    if custom_data is None:                  # the run ended before it asked for a bag
+    bag_to_open = read_frame(frames)
+    if bag_to_open is None:                  # the run ended before it asked for a bag
         return 1
+    directory, custom_data = bag_to_open
     try:
         bag = BagFile(Path(directory), custom_data)
     except RecordingError as error:
@@ -258,4 +261,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    status = main()
+    os._exit(status)     # the bag is closed and said so: the interpreter's teardown (30-40 ms) would only delay
+    #                      the run that waits for this process to end

@@ -187,7 +187,8 @@ def _exchange_all(runs: list[BatchRun], dynamics: CatenaryDynamics, u: np.ndarra
                 run.record_status()
             run.bag.hand_over()
         keep = [r for r, run in enumerate(going) if not run.finished]
-        going, u, v, a, held = [going[r] for r in keep], u[keep], v[keep], a[keep], held[keep]
+        if len(keep) < len(going):                     # copying the states only when a run has left them
+            going, u, v, a, held = [going[r] for r in keep], u[keep], v[keep], a[keep], held[keep]
         if progress:
             progress(step + 1, longest)
         if not going:

@@ -131,13 +131,14 @@ class ContactPoints:
 
     def node_dofs(self, nodes: IntArray) -> tuple[IntArray, NDArray[np.bool_]]:
         """The reduced DOFs of the contact wire's vertical displacement at mesh nodes (0 where fixed), and
-        which are fixed. Kept for the last few node arrays asked for (the same ones every step)."""
+        which are fixed. Kept for the last 64 node arrays asked for (the same ones every step; a batch asks for
+        two per run, so one of up to 32 runs keeps all of them)."""
         known = self._node_dofs.get(id(nodes))
         if known is not None and known[0] is nodes:
             return known[1]
         reduced = self.reduced_of_full[self.model.dofs(CONTACT, nodes)]
         result = np.maximum(reduced, 0), reduced < 0
-        if len(self._node_dofs) >= 8:
+        if len(self._node_dofs) >= 64:
             self._node_dofs.clear()
         self._node_dofs[id(nodes)] = (nodes, result)
         return result

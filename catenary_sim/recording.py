@@ -225,6 +225,40 @@ class BagRecorder(_Batches):
         self.close()
 
 
+class BagWriterProcess:
+    """A bag writer process (catenary_sim.bag_writer) started before its bag is asked for: its start (an
+    interpreter and rosbags' import, about 0.35 s) then runs on another CPU beside the run's set-up instead of
+    after it. It opens nothing until a ProcessBagRecorder takes it and sends it the bag; one never taken is
+    ended by ``discard`` and leaves nothing behind (as when its run dies: its stdin ends first)."""
+
+    PIPE_BYTES = 1 << 20
+    """The pipe's capacity asked for (Linux's default limit for a process: 1 MiB; else its default 64 KiB)."""
+
+    def __init__(self, cpus: set[int] | None = None):
+        """Start it, on ``cpus`` where given."""
+        self._process: subprocess.Popen[bytes] | None = subprocess.Popen(
+            [sys.executable, '-m', 'catenary_sim.bag_writer'], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+            bufsize=0, start_new_session=True)
+        with contextlib.suppress(OSError, AttributeError):    # a larger pipe where the platform allows it
+            fcntl.fcntl(self._process.stdin.fileno(), fcntl.F_SETPIPE_SZ, self.PIPE_BYTES)
+        if cpus:
+            os.sched_setaffinity(self._process.pid, cpus)
+
+    def take(self) -> subprocess.Popen[bytes]:
+        """The process, for the recorder that writes a bag with it (once)."""
+        process, self._process = self._process, None
+        if process is None:
+            raise RuntimeError('BagWriterProcess: already taken')
+        return process
+
+    def discard(self) -> None:
+        """End it if no recorder took it (it has opened nothing yet)."""
+        if self._process is not None:
+            self._process.kill()
+            self._process.wait()
+            self._process = None
+
+
 class ProcessBagRecorder(_Batches):
     """Writes messages to a rosbag2 MCAP directory from a process of its own (catenary_sim.bag_writer): the
     loop serialises each message (rosbags' CDR, about 9-12 µs) and hands them over a pipe in batches; the
@@ -232,20 +266,18 @@ class ProcessBagRecorder(_Batches):
     loop paced to the wall clock needs: with the writer thread (BagRecorder) the EN window's paced run missed
     7-27 % of its deadlines, without any recording 0.2-0.6 % (README, Real time).
 
-    Memory is bounded: the pipe holds at most PIPE_BYTES; a writer that falls behind makes ``write`` wait.
+    Memory is bounded: the pipe holds at most BagWriterProcess.PIPE_BYTES; a writer that falls behind makes ``write`` wait.
     The writer process closes the bag when the pipe closes, also when this process is killed (SIGKILL): the
     bag is then closed and readable, only summary.json is missing. It ignores Ctrl-C and SIGTERM (it is in a
-    session of its own) and ends once it has closed the bag. Its start costs the set-up about 0.35 s (an
-    interpreter, rosbags' import, the bag opened). Errors as BagRecorder's: a failed write is reported once,
+    session of its own) and ends once it has closed the bag. Its start (an interpreter, rosbags' import:
+    about 0.35 s) is the set-up's unless it was started ahead (BagWriterProcess). Errors as BagRecorder's: a failed write is reported once,
     at a ``write`` after the writer said so, and ``close`` raises the writer's RecordingError.
     """
 
-    PIPE_BYTES = 1 << 20
-    """The pipe's capacity asked for (Linux's default limit for a process: 1 MiB; else its default 64 KiB)."""
-
-    def __init__(self, directory: Path, custom_data: dict[str, str], cpus: set[int] | None = None):
-        """Start the writer (on ``cpus``, where given) and wait until it has opened the bag (RecordingError
-        if it cannot)."""
+    def __init__(self, directory: Path, custom_data: dict[str, str], cpus: set[int] | None = None,
+                 process: BagWriterProcess | None = None):
+        """Give the writer (``process``, started ahead; else one started now on ``cpus``, where given) the
+        bag and wait until it has opened it (RecordingError if it cannot)."""
         self.directory = Path(directory)
         self._batch: list[tuple[str, str, int, bytes]] = []
         self._status = b''
@@ -254,15 +286,9 @@ class ProcessBagRecorder(_Batches):
         self._reported = False
         self._closed = False
         self.count = 0
-        self._process = subprocess.Popen([sys.executable, '-m', 'catenary_sim.bag_writer', str(self.directory)],
-                                         stdin=subprocess.PIPE, stdout=subprocess.PIPE, bufsize=0,
-                                         start_new_session=True)
-        with contextlib.suppress(OSError, AttributeError):    # a larger pipe where the platform allows it
-            fcntl.fcntl(self._process.stdin.fileno(), fcntl.F_SETPIPE_SZ, self.PIPE_BYTES)
-        if cpus:
-            os.sched_setaffinity(self._process.pid, cpus)
+        self._process = (process or BagWriterProcess(cpus)).take()
         try:
-            self._send(self._pickled(custom_data))
+            self._send(self._pickled((str(self.directory), custom_data)))
             opened = self._next_status(block=True)
         except BaseException:
             self._process.kill()
@@ -398,13 +424,14 @@ BAG_WRITERS = ('thread', 'process')
 
 
 def open_recorder(directory: Path, custom_data: dict[str, str], bag: bool = True, writer: str = 'thread',
-                  cpus: set[int] | None = None) -> Recorder:
-    """A recorder into ``directory`` with its ``writer`` (BAG_WRITERS; a process on ``cpus`` where given), or
-    with ``bag`` False a MessageCounter (the directory holds only what the run writes beside its bag)."""
+                  cpus: set[int] | None = None, process: BagWriterProcess | None = None) -> Recorder:
+    """A recorder into ``directory`` with its ``writer`` (BAG_WRITERS; a process on ``cpus`` where given, or
+    ``process``, started ahead), or with ``bag`` False a MessageCounter (the directory holds only what the run
+    writes beside its bag)."""
     if not bag:
         return MessageCounter(directory)
     if writer == 'process':
-        return ProcessBagRecorder(directory, custom_data, cpus)
+        return ProcessBagRecorder(directory, custom_data, cpus, process)
     return BagRecorder(directory, custom_data)
 
 

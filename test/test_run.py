@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -188,6 +189,34 @@ def test_an_interrupt_wrapped_by_a_compiled_call_still_stops_the_run_as_an_inter
     scenario = scenarios['seed_tgv']
     result = record_run(scenario, RunSettings.from_scenario(scenario), tmp_path / 'bag', InProcessTransport(), drive)
     assert not result.summary['complete'] and 'interrupted' in result.summary['reason']
+
+
+def test_a_bag_writer_process_started_ahead_ends_unused_when_the_set_up_fails(scenarios, tmp_path, monkeypatch):
+    # the writer process starts before the model is built, so that its start overlaps the set-up: a run that
+    # fails before its bag is opened must end it and leave nothing on disk
+    from catenary_sim import runner
+    started = []
+
+    class Watched(runner.BagWriterProcess):
+        def __init__(self, cpus=None):
+            super().__init__(cpus)
+            started.append(self._process.pid)
+
+    def prepare() -> None:
+        raise RuntimeError('the DDS domain is taken')
+
+    monkeypatch.setattr(runner, 'BagWriterProcess', Watched)
+    scenario = scenarios['seed_tgv']
+    settings = RunSettings.from_scenario(scenario, bag_writer='process')
+    with pytest.raises(RuntimeError, match='domain is taken'):
+        record_run(scenario, settings, tmp_path / 'bag', InProcessTransport(), lambda *a: None, prepare=prepare)
+    assert len(started) == 1 and not (tmp_path / 'bag').exists()
+    with pytest.raises(ProcessLookupError):
+        os.kill(started[0], 0)                  # ended and reaped: no process left behind
+    result = run_in_process(scenario, settings, tmp_path / 'run')      # and one that runs records with it
+    assert len(started) == 2 and result.summary['bag_writer'] == 'process' and result.summary['complete']
+    assert len(read_bag(tmp_path / 'run')[0].series(0, settings.exchange_step).force) == result.summary[
+        'exchange_steps']
 
 
 def test_a_runs_progress_names_its_set_up_and_counts_its_steps(tmp_path, capsys):
