@@ -4,12 +4,14 @@ writer process of a run (recording.ProcessBagRecorder): ``python -m catenary_sim
 rosbags and mcap only, not scipy, so that the process starts in a few tenths of a second, and it is started
 before its bag is known (recording.BagWriterProcess), so that even those overlap the run's set-up.
 
-The process reads frames from stdin (FRAME_LENGTH: the bag's directory and custom data, then batches of
-serialised messages), writes them to that rosbag2 directory (BagFile) and reports on stdout, a JSON object
-per line: ``opened``, then ``error`` once if a write failed (the rest is read and dropped), and at the end
-``closed`` or ``failed`` (the RecordingError of the bag's closing, the part written repaired). When stdin
-ends (the run closed it, or the run's process died) it closes the bag and exits; if it ends before the first
-frame, it exits having made nothing. Ctrl-C and SIGTERM are
+The process writes one bag or several (a batch's runs, each a bag of its own, keyed by a number). It
+reads frames from stdin (FRAME_LENGTH): ``('open', key, directory, custom data)``, ``('write', key, batch of
+serialised messages)`` and ``('close', key)``, writes each bag's to its rosbag2 directory (BagFile) and
+reports on stdout, a JSON object per line naming the bag (``bag``: its key): ``opened``, then ``error``
+once if a write failed (that bag's later batches are read and dropped), and at its end ``closed`` or
+``failed`` (the RecordingError of the bag's closing, the part written repaired). When stdin ends (the run
+closed it, or the run's process died) it closes every bag still open and exits; if it ends before the
+first frame, it exits having made nothing. Ctrl-C and SIGTERM are
 ignored: the run ends it by closing the pipe, so the bag is finalised whatever stops the run.
 """
 from __future__ import annotations
@@ -32,8 +34,9 @@ from catenary_sim import messages as m
 
 
 FRAME_LENGTH = struct.Struct('<Q')
-"""A frame on the writer process's pipe: its length, then a pickled payload (the bag's directory and custom
-data, then batches of (topic, msgtype, stamp in ns, CDR bytes))."""
+"""A frame on the writer process's pipe: its length, then a pickled payload (a tuple: what to do, the bag's
+key, then for ``open`` its directory and custom data, for ``write`` a batch of (topic, msgtype, stamp in ns,
+CDR bytes))."""
 
 
 class RecordingError(RuntimeError):
@@ -234,30 +237,43 @@ def report(status: dict[str, Any]) -> None:
         sys.stdout.flush()
 
 
-def main() -> int:
-    for number in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(number, signal.SIG_IGN)
-    frames = sys.stdin.buffer
-    bag_to_open = read_frame(frames)
-    if bag_to_open is None:                  # the run ended before it asked for a bag
-        return 1
-    directory, custom_data = bag_to_open
-    try:
-        bag = BagFile(Path(directory), custom_data)
-    except RecordingError as error:
-        report({'failed': str(error)})
-        return 1
-    report({'opened': True})
-    while (batch := read_frame(frames)) is not None:
-        if bag.error is None and not all(bag.write(*message) for message in batch):
-            report({'error': bag.problem})   # once: later batches are read and dropped
+def close_bag(key: int, bag: BagFile) -> bool:
+    """Finalise one bag and report it (``closed``, or ``failed`` with the RecordingError); whether it closed."""
     try:
         bag.close()
     except RecordingError as error:
-        report({'failed': str(error)})
-        return 1
-    report({'closed': True})
-    return 0
+        report({'bag': key, 'failed': str(error)})
+        return False
+    report({'bag': key, 'closed': True})
+    return True
+
+
+def main() -> int:
+    """Write the bags the frames on stdin ask for until it ends; exit status 1 if any bag failed."""
+    for number in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(number, signal.SIG_IGN)
+    frames = sys.stdin.buffer
+    bags: dict[int, BagFile] = {}
+    failed = False
+    while (frame := read_frame(frames)) is not None:
+        kind, key, *content = frame
+        if kind == 'open':
+            directory, custom_data = content
+            try:
+                bags[key] = BagFile(Path(directory), custom_data)
+                report({'bag': key, 'opened': True})
+            except RecordingError as error:
+                report({'bag': key, 'failed': str(error)})
+                failed = True
+        elif kind == 'write':
+            bag = bags.get(key)
+            if bag is not None and bag.error is None and not all(bag.write(*message) for message in content[0]):
+                report({'bag': key, 'error': bag.problem})   # once: later batches are read and dropped
+        elif kind == 'close' and key in bags:
+            failed |= not close_bag(key, bags.pop(key))
+    for key in list(bags):                  # the run ended or died: every bag still open is finalised
+        failed |= not close_bag(key, bags.pop(key))
+    return 1 if failed else 0
 
 
 if __name__ == '__main__':

@@ -33,9 +33,11 @@ from catenary_sim.nodes.catenary import (CATENARY_TOPICS, FRAME, SAFE_HOLD_TOPIC
                                          contact_force_problem, contact_force_topic, uplift_topic, wire_breach)
 from catenary_sim.nodes.pantograph import contact_force_message
 from catenary_sim.pantograph import PantographDynamics
-from catenary_sim.recording import SCENARIO_KEY, SETTINGS_KEY, Recorder, SeriesCollector, open_recorder
+from catenary_sim.recording import (SCENARIO_KEY, SETTINGS_KEY, BagWriterProcess, Recorder, SeriesCollector,
+                                    open_recorder)
 from catenary_sim.runner import Progress, RunResult, run_summary
-from catenary_sim.simulation import CatenarySide, RunError, RunSettings, make_pantographs, require_valid_settings
+from catenary_sim.simulation import (CatenarySide, RunError, RunSettings, bag_writer, make_pantographs,
+                                     require_valid_settings)
 from catenary_sim.steppers import EXPLICIT, ExplicitStepper
 
 
@@ -84,7 +86,7 @@ def check_batch(settings: Sequence[RunSettings]) -> None:
     if settings[0].stepper not in EXPLICIT:
         raise RunError(f'stepper: got {settings[0].stepper!r}; a batch steps its runs together with a compiled '
                        f'explicit scheme ({", ".join(EXPLICIT)}); run {settings[0].stepper} one run at a time')
-    for name in ('stepper', 'exchange_step', 'catenary_time_step', 'pantographs', 'contact'):
+    for name in ('stepper', 'exchange_step', 'catenary_time_step', 'pantographs', 'contact', 'bag_writer'):
         values = sorted({str(getattr(s, name)) for s in settings})
         if len(values) > 1:
             raise RunError(f'{name}: got {", ".join(values)}; the runs of a batch share it (one catenary model '
@@ -113,6 +115,20 @@ def run_batch(scenario: Scenario, settings: Sequence[RunSettings], directories: 
     started = time.perf_counter()
     for run_settings in settings:
         require_valid_settings(scenario, run_settings)
+    writer = bag_writer(settings[0], real_time=False)
+    shared = BagWriterProcess() if bag and writer == 'process' else None   # every bag's, started ahead
+    try:
+        return _run_batch(scenario, settings, directories, progress, bag, started, writer, shared)
+    finally:
+        if shared is not None:
+            shared.end()
+
+
+def _run_batch(scenario: Scenario, settings: Sequence[RunSettings], directories: Sequence[Path],
+               progress: Progress | None, bag: bool, started: float, writer: str,
+               shared: BagWriterProcess | None) -> list[RunResult]:
+    """run_batch's runs, begun at ``started`` (perf_counter, s), their bags written by ``writer``
+    (recording.BAG_WRITERS; a process: ``shared``, one for all)."""
     model = build_model(scenario)
     first = settings[0]
     dynamics = CatenaryDynamics(model, first.stepper, first.exchange_step, first.speed, first.catenary_time_step)
@@ -126,7 +142,7 @@ def run_batch(scenario: Scenario, settings: Sequence[RunSettings], directories: 
         for side, directory in zip(sides, directories):
             custom = {SCENARIO_KEY: scenario.source_text, SETTINGS_KEY: json.dumps(dataclasses.asdict(side.settings))}
             runs.append(BatchRun(side, make_pantographs(scenario, side.settings), CatenaryMessages(side),
-                                 open_recorder(Path(directory), custom, bag),
+                                 open_recorder(Path(directory), custom, bag, writer, process=shared),
                                  scenario.safety if side.settings.safety_limits else None,
                                  LoopTiming(side.settings.exchange_step, pace=False)))
         setup = time.perf_counter() - started
@@ -144,8 +160,8 @@ def run_batch(scenario: Scenario, settings: Sequence[RunSettings], directories: 
             raise
         finally:
             wall = time.perf_counter() - started
-            results = [_close(scenario, run, index, len(runs), wall, setup, Path(directory))
-                       for index, (run, directory) in enumerate(zip(runs, directories))]
+            results = [_close(scenario, run, index, len(runs), wall, setup, Path(directory),
+                              writer if bag else None) for index, (run, directory) in enumerate(zip(runs, directories))]
     finally:
         for run in runs:                # closed already, unless setting up failed part-way
             run.bag.close()
@@ -239,12 +255,12 @@ def _exchange(run: BatchRun, step: int, positions: np.ndarray, wire: WireState,
 
 
 def _close(scenario: Scenario, run: BatchRun, index: int, runs: int, wall: float, setup: float,
-           directory: Path) -> RunResult:
-    """Close the run's bag and write its summary.json."""
+           directory: Path, writer: str | None) -> RunResult:
+    """Close the run's bag and write its summary.json (``writer``: where the bag was written, None: none)."""
     run.bag.close()
     stopped = run.stopped or (None if run.safe_hold is None else f'safe hold: {run.safe_hold}')
     summary = run_summary(scenario, run.side.settings, run.side, run, run.collector, wall, setup, run.bag.count,
                           stopped)
-    summary['batch'] = {'runs': runs, 'index': index}
+    summary.update(batch={'runs': runs, 'index': index}, bag_writer=writer)
     (directory / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
     return RunResult(directory, summary)

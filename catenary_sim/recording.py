@@ -226,76 +226,137 @@ class BagRecorder(_Batches):
 
 
 class BagWriterProcess:
-    """A bag writer process (catenary_sim.bag_writer) started before its bag is asked for: its start (an
-    interpreter and rosbags' import, about 0.35 s) then runs on another CPU beside the run's set-up instead of
-    after it. It opens nothing until a ProcessBagRecorder takes it and sends it the bag; one never taken is
-    ended by ``discard`` and leaves nothing behind (as when its run dies: its stdin ends first)."""
+    """A bag writer process (catenary_sim.bag_writer): it writes the bags of one or more ProcessBagRecorders
+    (a run's, or every run's of a batch), each under a key of its own, on another CPU than the loop.
+
+    Started before its first bag is asked for, its start (an interpreter and rosbags' import, about 0.35 s)
+    runs beside the run's set-up instead of after it. ``end`` closes its pipe and waits for it: it then
+    finalises every bag still open (as when this process dies: its pipe closes all the same). One that never
+    opened a bag is ended at once and leaves nothing behind.
+    """
 
     PIPE_BYTES = 1 << 20
     """The pipe's capacity asked for (Linux's default limit for a process: 1 MiB; else its default 64 KiB)."""
 
     def __init__(self, cpus: set[int] | None = None):
         """Start it, on ``cpus`` where given."""
-        self._process: subprocess.Popen[bytes] | None = subprocess.Popen(
-            [sys.executable, '-m', 'catenary_sim.bag_writer'], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-            bufsize=0, start_new_session=True)
+        self._process = subprocess.Popen([sys.executable, '-m', 'catenary_sim.bag_writer'], stdin=subprocess.PIPE,
+                                         stdout=subprocess.PIPE, bufsize=0, start_new_session=True)
         with contextlib.suppress(OSError, AttributeError):    # a larger pipe where the platform allows it
             fcntl.fcntl(self._process.stdin.fileno(), fcntl.F_SETPIPE_SZ, self.PIPE_BYTES)
         if cpus:
             os.sched_setaffinity(self._process.pid, cpus)
+        self._bags = 0
+        self._received = b''
+        self._statuses: dict[int, list[dict[str, Any]]] = defaultdict(list)
+        self._cut = False
+        self._ended = False
 
-    def take(self) -> subprocess.Popen[bytes]:
-        """The process, for the recorder that writes a bag with it (once)."""
-        process, self._process = self._process, None
-        if process is None:
-            raise RuntimeError('BagWriterProcess: already taken')
-        return process
+    def open_bag(self, directory: Path, custom_data: dict[str, str]) -> int:
+        """Ask for a bag in ``directory``; its key (its ``opened`` or ``failed`` status follows)."""
+        key = self._bags
+        self._bags += 1
+        self.send(('open', key, str(directory), custom_data))
+        return key
 
-    def discard(self) -> None:
-        """End it if no recorder took it (it has opened nothing yet)."""
-        if self._process is not None:
+    def send(self, payload: tuple[Any, ...]) -> None:
+        """One frame (a pickled payload). An interrupt (Ctrl-C) in the middle of the write may leave the frame
+        cut short: then nothing more is sent, and the writer drops the cut frame at the end of the stream and
+        closes its bags with what came before it. BrokenPipeError if the writer has gone."""
+        if self._cut:
+            return
+        data = pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL)
+        frame = memoryview(FRAME_LENGTH.pack(len(data)) + data)
+        try:
+            while frame:                      # a write to a pipe may take part of it
+                frame = frame[self._process.stdin.write(frame):]
+        except BaseException:
+            self._cut = True
+            raise
+
+    def status(self, key: int, block: bool) -> dict[str, Any] | None:
+        """Bag ``key``'s next status line (a JSON object), or None: none yet (``block`` False), or the
+        writer has ended. Those of other bags read on the way are kept for them."""
+        waiting = self._statuses[key]
+        while not waiting:
+            line = self._line(block)
+            if line is None:
+                return None
+            status = json.loads(line)
+            self._statuses[status['bag']].append(status)
+        return waiting.pop(0)
+
+    def _line(self, block: bool) -> bytes | None:
+        stream = self._process.stdout
+        while b'\n' not in self._received:
+            if not block and not select.select([stream], [], [], 0)[0]:
+                return None
+            chunk = stream.read(4096)
+            if not chunk:
+                return None
+            self._received += chunk
+        line, self._received = self._received.split(b'\n', 1)
+        return line
+
+    def gone(self, directory: Path) -> str:
+        """That the writer ended before it closed the bag in ``directory``, with its exit status."""
+        return (f'{directory}: the bag writer process ended (exit status {self._process.poll()}) before it '
+                f'closed the bag; catenary-sim repair {directory}')
+
+    def end(self) -> None:
+        """Close the pipe and wait for the writer to finalise its open bags and exit (their statuses kept);
+        once. One that has opened no bag is killed (it holds nothing)."""
+        if self._ended:
+            return
+        self._ended = True
+        if not self._bags:
             self._process.kill()
-            self._process.wait()
-            self._process = None
+        else:
+            with contextlib.suppress(BrokenPipeError):
+                self._process.stdin.close()
+            while (line := self._line(block=True)) is not None:
+                status = json.loads(line)
+                self._statuses[status['bag']].append(status)
+        self._process.wait()
 
 
 class ProcessBagRecorder(_Batches):
-    """Writes messages to a rosbag2 MCAP directory from a process of its own (catenary_sim.bag_writer): the
-    loop serialises each message (rosbags' CDR, about 9-12 µs) and hands them over a pipe in batches; the
-    writing (MCAP, the file system) runs on another CPU, without the loop's interpreter lock. That is what a
-    loop paced to the wall clock needs: with the writer thread (BagRecorder) the EN window's paced run missed
-    7-27 % of its deadlines, without any recording 0.2-0.6 % (README, Real time).
+    """Writes messages to a rosbag2 MCAP directory from a process of its own (BagWriterProcess), alone or
+    with the other bags of a batch: the loop serialises each message (``messages.serialize``, 0.5-3 µs) and
+    hands them over a pipe in batches; the writing (MCAP, the file system) runs on another CPU, without the
+    loop's interpreter lock. That is what a loop paced to the wall clock needs: with the writer thread
+    (BagRecorder) the EN window's paced run missed 7-27 % of its deadlines, without any recording 0.2-0.6 %
+    (README, Real time), and an unpaced run on two CPUs gains as much (README, Performance).
 
-    Memory is bounded: the pipe holds at most BagWriterProcess.PIPE_BYTES; a writer that falls behind makes ``write`` wait.
-    The writer process closes the bag when the pipe closes, also when this process is killed (SIGKILL): the
-    bag is then closed and readable, only summary.json is missing. It ignores Ctrl-C and SIGTERM (it is in a
-    session of its own) and ends once it has closed the bag. Its start (an interpreter, rosbags' import:
-    about 0.35 s) is the set-up's unless it was started ahead (BagWriterProcess). Errors as BagRecorder's: a failed write is reported once,
-    at a ``write`` after the writer said so, and ``close`` raises the writer's RecordingError.
+    Memory is bounded: the pipe holds at most BagWriterProcess.PIPE_BYTES; a writer that falls behind makes
+    ``write`` wait. The writer process closes the bag when the pipe closes, also when this process is killed
+    (SIGKILL): the bag is then closed and readable, only summary.json is missing. It ignores Ctrl-C and
+    SIGTERM (it is in a session of its own) and ends once it has closed its bags. Errors as BagRecorder's: a
+    failed write is reported once, at a ``write`` after the writer said so, and ``close`` raises the
+    writer's RecordingError.
     """
 
     def __init__(self, directory: Path, custom_data: dict[str, str], cpus: set[int] | None = None,
                  process: BagWriterProcess | None = None):
-        """Give the writer (``process``, started ahead; else one started now on ``cpus``, where given) the
-        bag and wait until it has opened it (RecordingError if it cannot)."""
+        """Ask the writer (``process``, shared or started ahead, whose owner ends it; else one of its own
+        started now on ``cpus``, where given) for the bag and wait until it has opened it (RecordingError if
+        it cannot)."""
         self.directory = Path(directory)
         self._batch: list[tuple[str, str, int, bytes]] = []
-        self._status = b''
-        self._cut = False
         self._problem: str | None = None
         self._reported = False
         self._closed = False
         self.count = 0
-        self._process = (process or BagWriterProcess(cpus)).take()
+        self._own = process is None
+        self._writer = BagWriterProcess(cpus) if process is None else process
         try:
-            self._send(self._pickled((str(self.directory), custom_data)))
-            opened = self._next_status(block=True)
+            self._key = self._writer.open_bag(self.directory, custom_data)
+            opened = self._writer.status(self._key, block=True)
         except BaseException:
-            self._process.kill()
-            self._process.wait()
+            self._end_own()
             raise
         if opened is None or 'failed' in opened:
-            self._process.wait()
+            self._end_own()
             raise RecordingError(self._ended(opened))
 
     def write(self, topic: str, msgtype: str, message: Any, stamp_ns: int) -> None:
@@ -313,76 +374,46 @@ class ProcessBagRecorder(_Batches):
 
     def _send_batch(self) -> None:
         self._flush()
-        if (status := self._next_status(block=False)) is not None and 'error' in status:
+        if (status := self._writer.status(self._key, block=False)) is not None and 'error' in status:
             self._problem = status['error']
 
     def close(self) -> None:
-        """Send what is queued, close the pipe and wait for the writer to finalise the bag (the writer's
-        RecordingError if it could not); once."""
+        """Send what is queued, ask the writer to close the bag and wait until it has finalised it (the
+        writer's RecordingError if it could not); once."""
         if self._closed:
             return
         self._closed = True
         with contextlib.suppress(BrokenPipeError):
             self._flush()
-        with contextlib.suppress(BrokenPipeError):
-            self._process.stdin.close()
+            self._writer.send(('close', self._key))
         final = None
-        while (status := self._next_status(block=True)) is not None:
+        while (status := self._writer.status(self._key, block=True)) is not None:
             final = status
-        self._process.wait()
+            if 'closed' in status or 'failed' in status:
+                break
+        self._end_own()
         if final is None or 'closed' not in final:
             raise RecordingError(self._ended(final))
 
     def _flush(self) -> None:
-        """Send the batch. It leaves the batch only once pickled: an interrupt while it is pickled (most of a
+        """Send the batch. It leaves the batch only once sent: an interrupt while it is pickled (most of a
         flush) leaves it whole for ``close`` to send (a CI run's SIGTERM there lost a batch, 24 steps)."""
         if self._batch:
-            data = self._pickled(self._batch)
-            self._batch = []
             try:
-                self._send(data)
+                self._writer.send(('write', self._key, self._batch))
             except BrokenPipeError:
                 self._problem = self._problem or self._ended(None)
+            self._batch = []
 
-    @staticmethod
-    def _pickled(payload: Any) -> bytes:
-        return pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL)
-
-    def _send(self, data: bytes) -> None:
-        """One frame (a pickled payload) to the writer. An interrupt (Ctrl-C) in the middle of the write may
-        leave the frame cut short: then nothing more is sent, and the writer drops the cut frame at the end of
-        the stream and closes the bag with what came before it."""
-        if self._cut:
-            return
-        frame = memoryview(FRAME_LENGTH.pack(len(data)) + data)
-        try:
-            while frame:                      # a write to a pipe may take part of it
-                frame = frame[self._process.stdin.write(frame):]
-        except BaseException:
-            self._cut = True
-            raise
-
-    def _next_status(self, block: bool) -> dict[str, Any] | None:
-        """The writer's next status line (a JSON object), or None: none yet (``block`` False), or the
-        writer has ended."""
-        stream = self._process.stdout
-        while b'\n' not in self._status:
-            if not block and not select.select([stream], [], [], 0)[0]:
-                return None
-            chunk = stream.read(4096)
-            if not chunk:
-                return None
-            self._status += chunk
-        line, self._status = self._status.split(b'\n', 1)
-        return json.loads(line)
+    def _end_own(self) -> None:
+        if self._own:
+            self._writer.end()
 
     def _ended(self, status: dict[str, Any] | None) -> str:
         """What the writer's last status says, or that it ended without one."""
         if status is not None and 'failed' in status:
             return status['failed']
-        code = self._process.poll()
-        return (f'{self.directory}: the bag writer process ended (exit status {code}) before it closed the bag; '
-                f'catenary-sim repair {self.directory}')
+        return self._writer.gone(self.directory)
 
     def __enter__(self) -> ProcessBagRecorder:
         return self

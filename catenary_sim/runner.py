@@ -102,8 +102,8 @@ def record_run(scenario: Scenario, settings: RunSettings, directory: Path, trans
         return _record_run(scenario, settings, directory, transport, drive, progress, real_time, extra, hil, bag,
                            prepare, started, split, ahead)
     finally:
-        if ahead is not None:
-            ahead.discard()      # a run that stopped before its bag: the writer started ahead ends unused
+        if ahead is not None:    # its bag closed (or, if the run stopped before its bag, ended unused)
+            ahead.end()
 
 
 def _record_run(scenario: Scenario, settings: RunSettings, directory: Path, transport: Transport, drive: Drive,

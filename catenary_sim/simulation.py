@@ -74,7 +74,8 @@ class RunSettings:
     keeps going and counts them)."""
     bag_writer: str | None = None
     """Where the bag is written (recording.BAG_WRITERS): 'thread' or 'process'; None: a process of its own
-    when the run is paced to the wall clock (its writing then holds no deadline up), else a thread."""
+    when the run is paced to the wall clock (its writing then holds no deadline up) or this process may use
+    2 CPUs or more (``bag_writer``: the loop then does none of the writing), else a thread."""
     pin_cpus: bool | None = None
     """In a run paced to the wall clock, run the loop (its thread) on one CPU and the bag writer process on the
     others (``cpu_split``); None: so when the bag is written by a process and there are 2 CPUs or more."""
@@ -91,13 +92,19 @@ class RunSettings:
         return cls(**values)  # type: ignore[arg-type]
 
 
+def bag_writer(settings: RunSettings, real_time: bool) -> str:
+    """Where a run's bag is written (recording.BAG_WRITERS): ``bag_writer``'s, by default a process of its own
+    when paced or when this process may use 2 CPUs or more (the writing then runs beside the loop, not in
+    it), else a thread."""
+    return settings.bag_writer or ('process' if real_time or len(os.sched_getaffinity(0)) > 1 else 'thread')
+
+
 def cpu_split(settings: RunSettings, real_time: bool) -> tuple[str, int | None, set[int] | None]:
-    """How a run is recorded and where it runs: its bag writer (``bag_writer``'s, by default a process when
-    paced), the CPU of its paced loop and those of its writer process (None: not pinned). Pinned, the loop
-    takes the last of the CPUs this process may use and the writer the others: unpinned, the scheduler
-    woke the writer on the loop's CPU now and then, which held a step up by up to 1.2 ms (README, Real
-    time)."""
-    writer = settings.bag_writer or ('process' if real_time else 'thread')
+    """How a run is recorded and where it runs: its bag writer (``bag_writer``), the CPU of its paced loop
+    and those of its writer process (None: not pinned). Pinned, the loop takes the last of the CPUs this
+    process may use and the writer the others: unpinned, the scheduler woke the writer on the loop's CPU now
+    and then, which held a step up by up to 1.2 ms (README, Real time)."""
+    writer = bag_writer(settings, real_time)
     cpus = sorted(os.sched_getaffinity(0))
     wanted = settings.pin_cpus if settings.pin_cpus is not None else writer == 'process' and len(cpus) > 1
     if not (real_time and wanted):

@@ -27,14 +27,36 @@ def _same_series(batch_directory, single_directory, pantographs):
         assert np.array_equal(a.support_uplift, b.support_uplift, equal_nan=True)
 
 
-def test_each_batched_run_equals_the_same_run_alone(scenarios, tmp_path):
+WRITERS = ('thread', 'process')
+"""The bag writers (recording.BAG_WRITERS): a batch's bags written by a thread each or by one process."""
+
+
+def watch_writer_processes(monkeypatch) -> list[int]:
+    """The pids of the bag writer processes the batch module starts from now on."""
+    import catenary_sim.batch
+    started = []
+
+    class Watched(catenary_sim.batch.BagWriterProcess):
+        def __init__(self, cpus=None):
+            super().__init__(cpus)
+            started.append(self._process.pid)
+
+    monkeypatch.setattr(catenary_sim.batch, 'BagWriterProcess', Watched)
+    return started
+
+
+@pytest.mark.parametrize('writer', WRITERS)
+def test_each_batched_run_equals_the_same_run_alone(scenarios, tmp_path, monkeypatch, writer):
     # Two pantographs 100 m apart at two speeds and two starts on the EN case (tension-only droppers): each
     # run has its own speed, contact points, slack set and pantographs, and does the single run's arithmetic,
-    # so its recorded series and statistics are the single run's to the last bit.
+    # so its recorded series and statistics are the single run's to the last bit, whichever writes the bags.
     scenario = scenarios['en50318_2002_like']
-    settings = [RunSettings.from_scenario(scenario, speed=250 * KMH, pantographs=2, spacing=100.0),
-                RunSettings.from_scenario(scenario, speed=300 * KMH, pantographs=2, spacing=100.0, start=20.0)]
+    settings = [RunSettings.from_scenario(scenario, speed=kmh * KMH, pantographs=2, spacing=100.0, start=start,
+                                          bag_writer=writer) for kmh, start in ((250, None), (300, 20.0))]
+    started = watch_writer_processes(monkeypatch)
     batched = run_batch(scenario, settings, [tmp_path / 'batch-250', tmp_path / 'batch-300'])
+    assert len(started) == (writer == 'process')              # one process writes every bag of the batch
+    assert all(result.summary['bag_writer'] == writer for result in batched)
     for result, run_settings, speed in zip(batched, settings, (250, 300)):
         alone = run_in_process(scenario, run_settings, tmp_path / f'alone-{speed}')
         _same_series(result.directory, alone.directory, 2)
@@ -63,7 +85,8 @@ def test_a_safe_hold_stops_only_its_own_run(scenarios, tmp_path):
     read_bag(tmp_path / 'slow')                       # closed and readable
 
 
-def test_a_failing_batch_leaves_every_run_closed_and_incomplete(scenarios, tmp_path):
+@pytest.mark.parametrize('writer', WRITERS)
+def test_a_failing_batch_leaves_every_run_closed_and_incomplete(scenarios, tmp_path, writer):
     # Whatever stops a batch part-way (here the progress callback failing at step 100) leaves each bag closed
     # and readable and each summary incomplete with the reason: none says "complete".
     scenario = scenarios['seed_tgv']
@@ -72,7 +95,7 @@ def test_a_failing_batch_leaves_every_run_closed_and_incomplete(scenarios, tmp_p
         if step == 100:
             raise RuntimeError('disk full')
 
-    settings = [RunSettings.from_scenario(scenario, speed=kmh * KMH) for kmh in (200, 250)]
+    settings = [RunSettings.from_scenario(scenario, speed=kmh * KMH, bag_writer=writer) for kmh in (200, 250)]
     with pytest.raises(RuntimeError, match='disk full'):
         run_batch(scenario, settings, [tmp_path / 'a', tmp_path / 'b'], progress)
     for name in ('a', 'b'):

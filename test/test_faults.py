@@ -97,9 +97,10 @@ def test_a_file_size_limit_stops_the_run_in_a_line_leaving_a_readable_bag(tmp_pa
 
 
 def test_repair_makes_a_killed_runs_bag_readable_by_every_tool(tmp_path):
+    # with the writer thread, SIGKILL takes the writer with it: the bag is left without its end
     out = tmp_path / 'bag'
-    process = subprocess.Popen(RUN + ['--duration', '60', '--out', str(out)], stdout=subprocess.DEVNULL,
-                               stderr=subprocess.DEVNULL)
+    process = subprocess.Popen(RUN + ['--duration', '60', '--bag-writer', 'thread', '--out', str(out)],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and not (

@@ -65,7 +65,7 @@ def test_pinning_follows_the_settings(monkeypatch):
     from catenary_sim.simulation import RunSettings, cpu_split
     settings = RunSettings.from_scenario(load_scenario('seed_tgv'))
     monkeypatch.setattr(os, 'sched_getaffinity', lambda pid: {2, 3, 5})
-    assert cpu_split(settings, real_time=False) == ('thread', None, None)
+    assert cpu_split(settings, real_time=False) == ('process', None, None)          # unpaced: not pinned
     assert cpu_split(settings, real_time=True) == ('process', 5, {2, 3})
     assert cpu_split(replace(settings, pin_cpus=False), True) == ('process', None, None)
     thread = replace(settings, bag_writer='thread')
@@ -73,6 +73,7 @@ def test_pinning_follows_the_settings(monkeypatch):
     assert cpu_split(replace(thread, pin_cpus=True), True) == ('thread', 5, None)
     monkeypatch.setattr(os, 'sched_getaffinity', lambda pid: {0})
     assert cpu_split(settings, real_time=True) == ('process', None, None)          # one CPU: not pinned
+    assert cpu_split(settings, real_time=False) == ('thread', None, None)          # unpaced: no CPU beside
 
 
 def test_a_pinned_loop_waits_for_its_steps_by_spinning_and_an_unpinned_one_sleeps(tmp_path, monkeypatch):

@@ -90,7 +90,8 @@ def add_run_options(parser: argparse.ArgumentParser, catenary: bool = True) -> N
     parser.add_argument('--bag-writer', choices=BAG_WRITERS,
                         help=catenary_only('write the bag from a thread of the run or a process of its own '
                                            '(default: a process when --real-time, its writing then holding no '
-                                           'deadline up; else a thread)'))
+                                           'deadline up, or with 2 CPUs or more, its writing then beside the '
+                                           'loop; else a thread)'))
     parser.add_argument('--pin-cpus', action=argparse.BooleanOptionalAction,
                         help="with --real-time: run the loop and the transport's threads on one CPU, the last, "
                         'beside the pantograph nodes and emulated rigs of this machine, and the bag writer process '
