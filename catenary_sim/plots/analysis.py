@@ -83,6 +83,9 @@ def plot_recordings(recordings: list[Recording], windows: list[Window], folder: 
     where = "each bag's analysis window" if aligned else 'the analysis window'
     axis.set(xlabel='time [s]', ylabel='uplift [mm]', title=f'contact-wire uplift at the {held} in {where}')
     axis.grid(alpha=0.3)
-    axis.legend(fontsize=7)
+    if axis.lines:
+        axis.legend(fontsize=7)
+    else:                                   # a window shorter than a span may hold no support
+        axis.text(0.5, 0.5, f'no support inside {where}', transform=axis.transAxes, ha='center')
     paths.append(save_figure(figure, Path(folder) / 'support_uplift.png'))
     return paths
