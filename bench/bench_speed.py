@@ -10,8 +10,9 @@ SCENARIO:ELEMENT_LENGTH:WIRE_ELEMENT; central differences, 1 ms exchange step) i
   first load of its cached kernels included), and in a process that has set one up before (a sweep's
   worker, a batch, a node's later runs);
 - the whole run's wall time recorded to a bag (lock-stepped in-process nodes, ``catenary-sim run``: set-up,
-  run, bag and statistics) and without a recorder (the monolithic exchange loop), the recorder's share, the
-  real-time factor, and the import of scipy.signal that a run's statistics make at its end once per process
+  run, bag and statistics) and without a recorder (the monolithic exchange loop), the share of the nodes and
+  the recorder together (against that loop), the recorder's alone (the same run with and without its bag,
+  paired in one process: ``recorder_share``), the real-time factor, and the import of scipy.signal that a run's statistics make at its end once per process
   (timed apart, before the run, as 0.9.0 imported it with the package);
 - the first-call compilation of the kernel in a fresh process with an empty cache, and the cached load;
 - batched throughput (catenary_sim.batch): runs per minute of batches of 8 and 32 runs of a case, each
@@ -39,7 +40,7 @@ from catenary_sim.config import Scenario, load_scenario, with_values
 from catenary_sim.dynamics import CatenaryDynamics
 from catenary_sim.model import build_model
 from catenary_sim.runner import run_in_process
-from catenary_sim.simulation import CatenarySide, RunSettings, exchange, make_pantographs
+from catenary_sim.simulation import CatenarySide, RunSettings, bag_writer, exchange, make_pantographs
 
 REPEATS = 7
 EXCHANGES = 200
@@ -118,6 +119,28 @@ def whole_run(case: str, record: bool) -> dict:
             'steps': side.steps}
 
 
+def recorder_share(case: str, pairs: int = 5) -> dict:
+    """The recorder's own share of a run's loop: the same in-process run (nodes, lock-step, statistics) with
+    its bag and without one (``bag=False``: messages only counted), alternately in one process after one of
+    each, ``pairs`` times; wall time less set-up (a warm process's set-up holds the bag writer's start, which
+    a fresh one overlaps with numba's load). The median of the pairs' ratios, and the medians of each."""
+    scenario = case_scenario(case)
+    settings = RunSettings.from_scenario(scenario, safety_limits=False)
+    statistics_import()
+
+    def loop(folder: Path, bag: bool) -> float:
+        began = time.perf_counter()
+        summary = run_in_process(scenario, settings, folder, bag=bag).summary
+        return time.perf_counter() - began - summary['setup_s']
+
+    with tempfile.TemporaryDirectory() as folder:
+        loop(Path(folder) / 'warm-bag', True), loop(Path(folder) / 'warm', False)
+        timed = [(loop(Path(folder) / f'bag{k}', True), loop(Path(folder) / f'none{k}', False)) for k in range(pairs)]
+    with_bag, without = np.array(timed).T
+    return {'share': float(np.median(with_bag / without)) - 1, 'with_bag_s': float(np.median(with_bag)),
+            'without_s': float(np.median(without)), 'writer': bag_writer(settings, real_time=False)}
+
+
 def warm_setup(case: str) -> dict:
     """The set-up (model, form finding, stable step, static start: ``CatenarySide``) in s of a run in a
     process that has already set one up (numba's kernels loaded, as in a sweep's worker or a batch after its
@@ -167,6 +190,7 @@ def measure(what: str, name: str) -> dict:
         return batch_throughput(name, int(what.removeprefix('batch')))
     return {'kernel': lambda: substep_cost(name, True), 'reference': lambda: substep_cost(name, False),
             'recorded': lambda: whole_run(name, True), 'bare': lambda: whole_run(name, False),
+            'recorder': lambda: recorder_share(name),
             'setup': lambda: warm_setup(name),
             'compilation': compilation}[what]()
 
@@ -194,19 +218,20 @@ def main() -> None:
     print(f"kernel compilation: {c['first_call_empty_cache_s']:.2f} s with an empty cache, "
           f"{c['first_call_cached_s'] * 1e3:.1f} ms from the cache (imports {c['import_s']:.2f} s)")
     print('| case | DOFs | sub-steps / ms | compiled [µs/sub-step] | reference [µs] | ratio | kernel [ns per DOF-step] | '
-          'set-up [s] | set-up, warm process [s] | run + bag [s] | run, no recorder [s] | recorder share | '
-          "real-time factor | statistics' import [s] |")
-    print('|---|---|---|---|---|---|---|---|---|---|---|---|---|---|')
+          'set-up [s] | set-up, warm process [s] | run + bag [s] | run, no recorder [s] | nodes and recorder | '
+          "recorder alone (writer) | real-time factor | statistics' import [s] |")
+    print('|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|')
     for name in args.cases:
         kernel, reference = fresh('kernel', name), fresh('reference', name)
         recorded, bare, setup = fresh('recorded', name), fresh('bare', name), fresh('setup', name)
+        recorder = fresh('recorder', name)
         share = (recorded['wall_s'] - recorded['setup_s']) / (bare['wall_s'] - bare['setup_s']) - 1
         factor = recorded['simulated_s'] / (recorded['wall_s'] - recorded['setup_s'])
         print(f"| {name} | {kernel['dofs']} | {kernel['substeps']} | {kernel['us']:.1f} | {reference['us']:.1f} | "
               f"{reference['us'] / kernel['us']:.1f} | {kernel['kernel_ns_per_dof_step']:.2f} | "
               f"{recorded['setup_s']:.2f} | {setup['warm_s']:.3f} | {recorded['wall_s']:.2f} | "
-              f"{bare['wall_s']:.2f} | {share:+.0%} | {factor:.2f} | {recorded['statistics_import_s']:.2f} |",
-              flush=True)
+              f"{bare['wall_s']:.2f} | {share:+.0%} | {recorder['share']:+.1%} ({recorder['writer']}) | {factor:.2f} | "
+              f"{recorded['statistics_import_s']:.2f} |", flush=True)
     if not args.batch_cases:
         return
     print('\n| case | alone [runs/min] | ' + ' | '.join(f'batch of {n} [runs/min] (× alone)' for n in args.batch_sizes)
