@@ -119,25 +119,30 @@ def whole_run(case: str, record: bool) -> dict:
             'steps': side.steps}
 
 
-def recorder_share(case: str, pairs: int = 5) -> dict:
+def recorder_share(case: str, pairs: int = 7) -> dict:
     """The recorder's own share of a run's loop: the same in-process run (nodes, lock-step, statistics) with
     its bag and without one (``bag=False``: messages only counted), alternately in one process after one of
-    each, ``pairs`` times; wall time less set-up (a warm process's set-up holds the bag writer's start, which
-    a fresh one overlaps with numba's load). The median of the pairs' ratios, and the medians of each."""
+    each, ``pairs`` times. The median of the pairs' ratios of wall time less set-up (a warm process's set-up
+    holds the bag writer process's start, which a fresh one overlaps with numba's load) and their range (on
+    this machine a pair's ratio moves by ±20 % from one minute to the next), the median ratio of this
+    process's CPU time (the loop's work, which another process's share of the machine does not move; a
+    writer process's own is not in it), and the medians of each."""
     scenario = case_scenario(case)
     settings = RunSettings.from_scenario(scenario, safety_limits=False)
     statistics_import()
 
-    def loop(folder: Path, bag: bool) -> float:
-        began = time.perf_counter()
+    def loop(folder: Path, bag: bool) -> tuple[float, float]:
+        began, cpu = time.perf_counter(), time.process_time()
         summary = run_in_process(scenario, settings, folder, bag=bag).summary
-        return time.perf_counter() - began - summary['setup_s']
+        return time.perf_counter() - began - summary['setup_s'], time.process_time() - cpu
 
     with tempfile.TemporaryDirectory() as folder:
         loop(Path(folder) / 'warm-bag', True), loop(Path(folder) / 'warm', False)
         timed = [(loop(Path(folder) / f'bag{k}', True), loop(Path(folder) / f'none{k}', False)) for k in range(pairs)]
-    with_bag, without = np.array(timed).T
-    return {'share': float(np.median(with_bag / without)) - 1, 'with_bag_s': float(np.median(with_bag)),
+    (with_bag, with_cpu), (without, without_cpu) = np.array(timed).transpose(1, 2, 0)
+    ratios = with_bag / without - 1
+    return {'share': float(np.median(ratios)), 'lowest': float(ratios.min()), 'highest': float(ratios.max()),
+            'cpu_share': float(np.median(with_cpu / without_cpu)) - 1, 'with_bag_s': float(np.median(with_bag)),
             'without_s': float(np.median(without)), 'writer': bag_writer(settings, real_time=False)}
 
 
@@ -219,7 +224,7 @@ def main() -> None:
           f"{c['first_call_cached_s'] * 1e3:.1f} ms from the cache (imports {c['import_s']:.2f} s)")
     print('| case | DOFs | sub-steps / ms | compiled [µs/sub-step] | reference [µs] | ratio | kernel [ns per DOF-step] | '
           'set-up [s] | set-up, warm process [s] | run + bag [s] | run, no recorder [s] | nodes and recorder | '
-          "recorder alone (writer) | real-time factor | statistics' import [s] |")
+          "recorder alone: wall (range; CPU; writer) | real-time factor | statistics' import [s] |")
     print('|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|')
     for name in args.cases:
         kernel, reference = fresh('kernel', name), fresh('reference', name)
@@ -230,7 +235,8 @@ def main() -> None:
         print(f"| {name} | {kernel['dofs']} | {kernel['substeps']} | {kernel['us']:.1f} | {reference['us']:.1f} | "
               f"{reference['us'] / kernel['us']:.1f} | {kernel['kernel_ns_per_dof_step']:.2f} | "
               f"{recorded['setup_s']:.2f} | {setup['warm_s']:.3f} | {recorded['wall_s']:.2f} | "
-              f"{bare['wall_s']:.2f} | {share:+.0%} | {recorder['share']:+.1%} ({recorder['writer']}) | {factor:.2f} | "
+              f"{bare['wall_s']:.2f} | {share:+.0%} | {recorder['share']:+.0%} ({recorder['lowest']:+.0%} to "
+              f"{recorder['highest']:+.0%}; CPU {recorder['cpu_share']:+.0%}; {recorder['writer']}) | {factor:.2f} | "
               f"{recorded['statistics_import_s']:.2f} |", flush=True)
     if not args.batch_cases:
         return
