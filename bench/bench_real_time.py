@@ -13,8 +13,9 @@ runs' pacing (LoopTiming, spinning as a pinned loop does unless ``--no-busy-wait
 long, its misses and how late it wakes for a step; and (0') the same pacing on the same CPU with, in each step,
 a bare round trip to another Python process (a datagram on loopback, sent back at once by a process that
 sleeps in its socket on the loop's CPU, as the emulated rig and the pantograph node do): what a peer process
-alone costs on this machine, with no message built, no model and no DDS, the floor under (b) and (c). Nothing
-else should run on the machine.
+alone costs on this machine, with no message built, no model and no DDS, the floor under (b) and (c). Each
+row ends with the steal time of the loop's CPU while it ran (/proc/stat: the hypervisor running something
+else on it; 10 ms ticks). Nothing else should run on the machine.
 
     python bench/bench_real_time.py [--scenario en50318_2002_like] [--window 6] [--duration 60] [--no-busy-wait]
 """
@@ -28,12 +29,32 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from catenary_sim.histogram import DurationHistogram
 from catenary_sim.nodes.catenary import LoopTiming
 
 from bench_relay import CLI, free_port, start_rig      # the rig-emulator process, as the relay benchmark starts it
+
+
+def steal_ms(cpu: int) -> float:
+    """Time (ms, since boot) the hypervisor ran something else while CPU ``cpu`` of this virtual machine had
+    work (its steal time, /proc/stat; in clock ticks of 10 ms), 0 where the system does not say."""
+    try:
+        with open('/proc/stat', encoding='ascii') as stat:
+            fields = next(line for line in stat if line.startswith(f'cpu{cpu} ')).split()
+    except (OSError, StopIteration):
+        return 0.0
+    return int(fields[8]) * 1e3 / os.sysconf('SC_CLK_TCK') if len(fields) > 8 else 0.0
+
+
+def stolen(measure: Callable[[], str]) -> str:
+    """``measure``'s table row with the steal time on the loop's CPU (the last) while it ran appended."""
+    cpu = max(os.sched_getaffinity(0))
+    before = steal_ms(cpu)
+    line = measure()
+    return f'{line} {steal_ms(cpu) - before:.0f} |'
 
 
 def paced_run(command: list[str], options: list[str]) -> dict:
@@ -143,17 +164,19 @@ def main() -> None:
             repr(args.duration)] + (['--no-busy-wait'] if args.no_busy_wait else [])
     print(f'{args.scenario}, endless line, window of {args.window} spans, {args.duration:g} s paced, recorded')
     print('| set-up | steps | deadline misses | loop latency p50 / p99 / p99.9 / max [ms] | '
-          'catenary compute p50 / p99 / max [ms] |')
-    print('|---|---|---|---|---|')
-    print(empty_loop(args.duration, busy_wait=not args.no_busy_wait), flush=True)
-    print(bare_round_trip(args.duration, busy_wait=not args.no_busy_wait), flush=True)
-    print(row('(a) one process, 1 kHz', paced_run(CLI + ['run', '--scenario', args.scenario], line)), flush=True)
-    print(row('(b) two processes over DDS, 1 kHz',
-              paced_run(CLI + ['launch', '--scenario', args.scenario, '--domain', str(args.domain)], line)), flush=True)
-    print(row('(c) relay over UDP to an emulated rig, 1 kHz', relayed_run(args.scenario, line)), flush=True)
+          "catenary compute p50 / p99 / max [ms] | steal on the loop's CPU [ms] |")
+    print('|---|---|---|---|---|---|')
+    print(stolen(lambda: empty_loop(args.duration, busy_wait=not args.no_busy_wait)), flush=True)
+    print(stolen(lambda: bare_round_trip(args.duration, busy_wait=not args.no_busy_wait)), flush=True)
+    print(stolen(lambda: row('(a) one process, 1 kHz', paced_run(CLI + ['run', '--scenario', args.scenario], line))),
+          flush=True)
+    print(stolen(lambda: row('(b) two processes over DDS, 1 kHz', paced_run(
+        CLI + ['launch', '--scenario', args.scenario, '--domain', str(args.domain)], line))), flush=True)
+    print(stolen(lambda: row('(c) relay over UDP to an emulated rig, 1 kHz', relayed_run(args.scenario, line))),
+          flush=True)
     for step in (5e-4, 2.5e-4, 2e-4):
-        summary = paced_run(CLI + ['run', '--scenario', args.scenario], line + ['--exchange-step', repr(step)])
-        print(row(f'(a) one process, {1e-3 / step:g} kHz', summary), flush=True)
+        print(stolen(lambda: row(f'(a) one process, {1e-3 / step:g} kHz', paced_run(
+            CLI + ['run', '--scenario', args.scenario], line + ['--exchange-step', repr(step)]))), flush=True)
 
 
 if __name__ == '__main__':
