@@ -7,7 +7,7 @@ PACKAGE = 'catenary_sim'
 
 setup(
     name=PACKAGE,
-    version='0.12.0',
+    version='0.13.0',
     description='Pantograph-catenary dynamics: FE catenary, statics, analytical models, ROS 2 HIL nodes',
     license='Apache-2.0',
     python_requires='>=3.10',

@@ -2,4 +2,4 @@
 
 The physics core (config, model, statics, analytic) is pure numpy/scipy and imports nothing from ROS.
 """
-__version__ = '0.12.0'
+__version__ = '0.13.0'
