@@ -326,7 +326,8 @@ class ProcessBagRecorder(_Batches):
     hands them over a pipe in batches; the writing (MCAP, the file system) runs on another CPU, without the
     loop's interpreter lock. That is what a loop paced to the wall clock needs: with the writer thread
     (BagRecorder) the EN window's paced run missed 7-27 % of its deadlines, without any recording 0.2-0.6 %
-    (README, Real time), and an unpaced run on two CPUs gains as much (README, Performance).
+    (README, Real time), and on two CPUs it takes less of an unpaced run's loop than the thread does
+    (PantoCat: 6 % of its CPU time against 16 %; README, Performance).
 
     Memory is bounded: the pipe holds at most BagWriterProcess.PIPE_BYTES; a writer that falls behind makes
     ``write`` wait. The writer process closes the bag when the pipe closes, also when this process is killed
