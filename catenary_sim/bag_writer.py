@@ -220,8 +220,8 @@ def repair(directory: Path, custom_data: dict[str, str] | None = None) -> str:
 
 
 def read_frame(stream: BinaryIO) -> Any | None:
-    """The next frame's payload, or None at the end of the stream (a frame cut short by a writer that died
-    is dropped)."""
+    """The next frame's payload, or None at the end of the stream (a frame cut short by a run that died while
+    it wrote it is dropped)."""
     header = stream.read(FRAME_LENGTH.size)
     if len(header) < FRAME_LENGTH.size:
         return None

@@ -16,10 +16,12 @@ import pickle
 import queue
 import re
 import select
+import signal
 import subprocess
 import sys
 import threading
 from collections import defaultdict
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -225,6 +227,10 @@ class BagRecorder(_Batches):
         self.close()
 
 
+HELD_SIGNALS = {signal.SIGINT, signal.SIGTERM}
+"""Signals held while a frame goes to a bag writer process: those that stop a run (KeyboardInterrupt)."""
+
+
 class BagWriterProcess:
     """A bag writer process (catenary_sim.bag_writer): it writes the bags of one or more ProcessBagRecorders
     (a run's, or every run's of a batch), each under a key of its own, on another CPU than the loop.
@@ -249,7 +255,6 @@ class BagWriterProcess:
         self._bags = 0
         self._received = b''
         self._statuses: dict[int, list[dict[str, Any]]] = defaultdict(list)
-        self._cut = False
         self._ended = False
 
     def open_bag(self, directory: Path, custom_data: dict[str, str]) -> int:
@@ -259,20 +264,21 @@ class BagWriterProcess:
         self.send(('open', key, str(directory), custom_data))
         return key
 
-    def send(self, payload: tuple[Any, ...]) -> None:
-        """One frame (a pickled payload). An interrupt (Ctrl-C) in the middle of the write may leave the frame
-        cut short: then nothing more is sent, and the writer drops the cut frame at the end of the stream and
-        closes its bags with what came before it. BrokenPipeError if the writer has gone."""
-        if self._cut:
-            return
+    def send(self, payload: tuple[Any, ...], then: Callable[[], None] | None = None) -> None:
+        """One frame (a pickled payload), and ``then()`` once it is written. Ctrl-C and SIGTERM are held while
+        the frame is written (HELD_SIGNALS), so a frame is always whole: an interrupt comes before it (while it
+        is pickled: nothing sent) or after it and ``then``. Until 0.12.0 one could cut a frame short, and the
+        writer dropped it with its steps (once in a CI run). BrokenPipeError if the writer has gone."""
         data = pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL)
         frame = memoryview(FRAME_LENGTH.pack(len(data)) + data)
+        held = signal.pthread_sigmask(signal.SIG_BLOCK, HELD_SIGNALS)
         try:
             while frame:                      # a write to a pipe may take part of it
                 frame = frame[self._process.stdin.write(frame):]
-        except BaseException:
-            self._cut = True
-            raise
+            if then is not None:
+                then()
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, held)
 
     def status(self, key: int, block: bool) -> dict[str, Any] | None:
         """Bag ``key``'s next status line (a JSON object), or None: none yet (``block`` False), or the
@@ -398,13 +404,14 @@ class ProcessBagRecorder(_Batches):
 
     def _flush(self) -> None:
         """Send the batch. It leaves the batch only once sent: an interrupt while it is pickled (most of a
-        flush) leaves it whole for ``close`` to send (a CI run's SIGTERM there lost a batch, 24 steps)."""
+        flush) leaves it whole for ``close`` to send (a CI run's SIGTERM there lost a batch, 24 steps), and
+        none comes between its sending and its leaving (BagWriterProcess.send)."""
         if self._batch:
             try:
-                self._writer.send(('write', self._key, self._batch))
+                self._writer.send(('write', self._key, self._batch), then=self._batch.clear)
             except BrokenPipeError:
                 self._problem = self._problem or self._ended(None)
-            self._batch = []
+                self._batch.clear()
 
     def _end_own(self) -> None:
         if self._own:

@@ -9,6 +9,7 @@ import sys
 import time
 
 import pytest
+from rosbags.highlevel import AnyReader
 
 from catenary_sim.cli.run import interrupt_once
 from catenary_sim.recording import read_bag
@@ -38,6 +39,65 @@ def test_sigterm_leaves_a_closed_bag_and_an_incomplete_summary(tmp_path, writer,
     # land between its arrival and the catenary's advance)
     stopped = summary['stopped_at_step']
     assert stopped > 0 and stopped <= len(collector.series(0, 1e-3).force) <= stopped + 1
+
+
+@pytest.mark.parametrize('shared', [False, True], ids=['own writer', 'a batch\'s writer'])
+def test_an_interrupt_in_a_hand_over_neither_cuts_its_frame_nor_loses_its_batch(tmp_path, shared):
+    # Ctrl-C landing in the pipe write of a batch (once in CI): it used to cut the frame short, the writer
+    # dropped it with its steps, and with the writer keyed per bag the run then waited for ever for its bag.
+    # Now the signal waits for the frame: the interrupt comes once the batch is sent and gone, none is lost
+    # and none is sent twice, and the bags close.
+    import threading
+
+    from catenary_sim import messages as m
+    from catenary_sim.recording import BATCH, BagWriterProcess, ProcessBagRecorder
+
+    class SignalledMidWrite:
+        """The pipe, with Ctrl-C arriving in the middle of the next write (after half the frame)."""
+
+        def __init__(self, pipe):
+            self.pipe, self.armed = pipe, True
+
+        def write(self, data):
+            if self.armed:
+                self.armed = False
+                written = self.pipe.write(bytes(data[:len(data) // 2]))
+                signal.raise_signal(signal.SIGINT)
+                return written
+            return self.pipe.write(data)
+
+        def close(self):
+            self.pipe.close()
+
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        writer = BagWriterProcess() if shared else None
+        recorders = [ProcessBagRecorder(tmp_path / f'bag{i}', {}, process=writer) for i in range(1 + shared)]
+        clock = m.message_class(m.CLOCK)
+        first = recorders[0]
+        pipe = first._writer._process
+        pipe.stdin = SignalledMidWrite(pipe.stdin)
+        for k in range(2 * BATCH):
+            for recorder in recorders:
+                recorder.write('/clock', m.CLOCK, clock(clock=m.stamp(k * 10**6)), k * 10**6)
+            if k == BATCH - 1:
+                with pytest.raises(KeyboardInterrupt):
+                    first.hand_over()                 # its batch sent whole, then the interrupt
+                assert not first._batch and not pipe.stdin.armed
+                for recorder in recorders[1:]:
+                    recorder.hand_over()
+        closing = threading.Thread(target=lambda: [r.close() for r in recorders])
+        closing.start()
+        closing.join(60)
+        assert not closing.is_alive(), 'closing the bags hangs'
+        if writer is not None:
+            writer.end()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    for i in range(1 + shared):
+        with AnyReader([tmp_path / f'bag{i}'], default_typestore=m.typestore()) as reader:
+            stamps = [stamp for _, stamp, _ in reader.messages()]
+        assert stamps == [k * 10**6 for k in range(2 * BATCH)]      # every message, once, in order
 
 
 class _RaisesSignalWhenFinalised:
