@@ -33,7 +33,7 @@ from catenary_sim.nodes.catenary import (CATENARY_TOPICS, FRAME, SAFE_HOLD_TOPIC
                                          contact_force_problem, contact_force_topic, uplift_topic, wire_breach)
 from catenary_sim.nodes.pantograph import contact_force_message
 from catenary_sim.pantograph import PantographDynamics
-from catenary_sim.recording import (SCENARIO_KEY, SETTINGS_KEY, BagWriterProcess, Recorder, SeriesCollector,
+from catenary_sim.recording import (SCENARIO_KEY, SETTINGS_KEY, Recorder, SeriesCollector, kept_bag_writer,
                                     open_recorder)
 from catenary_sim.runner import Progress, RunResult, run_summary
 from catenary_sim.simulation import (CatenarySide, RunError, RunSettings, bag_writer, make_pantographs,
@@ -116,19 +116,7 @@ def run_batch(scenario: Scenario, settings: Sequence[RunSettings], directories: 
     for run_settings in settings:
         require_valid_settings(scenario, run_settings)
     writer = bag_writer(settings[0], real_time=False)
-    shared = BagWriterProcess() if bag and writer == 'process' else None   # every bag's, started ahead
-    try:
-        return _run_batch(scenario, settings, directories, progress, bag, started, writer, shared)
-    finally:
-        if shared is not None:
-            shared.end()
-
-
-def _run_batch(scenario: Scenario, settings: Sequence[RunSettings], directories: Sequence[Path],
-               progress: Progress | None, bag: bool, started: float, writer: str,
-               shared: BagWriterProcess | None) -> list[RunResult]:
-    """run_batch's runs, begun at ``started`` (perf_counter, s), their bags written by ``writer``
-    (recording.BAG_WRITERS; a process: ``shared``, one for all)."""
+    shared = kept_bag_writer() if bag and writer == 'process' else None   # every bag's, started beside the set-up
     model = build_model(scenario)
     first = settings[0]
     dynamics = CatenaryDynamics(model, first.stepper, first.exchange_step, first.speed, first.catenary_time_step)

@@ -7,6 +7,7 @@ metadata record), so a bag alone reproduces its run.
 """
 from __future__ import annotations
 
+import atexit
 import contextlib
 import fcntl
 import json
@@ -232,13 +233,13 @@ HELD_SIGNALS = {signal.SIGINT, signal.SIGTERM}
 
 
 class BagWriterProcess:
-    """A bag writer process (catenary_sim.bag_writer): it writes the bags of one or more ProcessBagRecorders
-    (a run's, or every run's of a batch), each under a key of its own, on another CPU than the loop.
+    """A bag writer process (catenary_sim.bag_writer): it writes the bags of ProcessBagRecorders (a run's,
+    every run's of a batch, the later runs' of this process: ``kept_bag_writer``), each under a key of its
+    own, on another CPU than the loop. Frames from several threads are sent whole, one at a time.
 
-    Started before its first bag is asked for, its start (an interpreter and rosbags' import, about 0.35 s)
-    runs beside the run's set-up instead of after it. ``end`` closes its pipe and waits for it: it then
-    finalises every bag still open (as when this process dies: its pipe closes all the same). One that never
-    opened a bag is ended at once and leaves nothing behind.
+    ``end`` closes its pipe and waits for it: it then finalises every bag still open (as when this process
+    dies: its pipe closes all the same). One that never opened a bag is ended at once and leaves nothing
+    behind.
     """
 
     PIPE_BYTES = 1 << 20
@@ -252,16 +253,29 @@ class BagWriterProcess:
             fcntl.fcntl(self._process.stdin.fileno(), fcntl.F_SETPIPE_SZ, self.PIPE_BYTES)
         if cpus:
             os.sched_setaffinity(self._process.pid, cpus)
+        self._owner = os.getpid()
+        self._lock = threading.RLock()
         self._bags = 0
         self._received = b''
         self._statuses: dict[int, list[dict[str, Any]]] = defaultdict(list)
         self._ended = False
 
+    @property
+    def usable(self) -> bool:
+        """Whether it still runs for this process (not ended, not gone, and this is not a fork of its owner)."""
+        return not self._ended and self._owner == os.getpid() and self._process.poll() is None
+
+    def place(self, cpus: set[int] | None) -> None:
+        """Run it on ``cpus`` (a paced run's writer CPUs), or None: on every CPU this process may use."""
+        with contextlib.suppress(OSError):
+            os.sched_setaffinity(self._process.pid, cpus or os.sched_getaffinity(0))
+
     def open_bag(self, directory: Path, custom_data: dict[str, str]) -> int:
         """Ask for a bag in ``directory``; its key (its ``opened`` or ``failed`` status follows)."""
-        key = self._bags
-        self._bags += 1
-        self.send(('open', key, str(directory), custom_data))
+        with self._lock:
+            key = self._bags
+            self._bags += 1
+            self.send(('open', key, str(directory), custom_data))
         return key
 
     def send(self, payload: tuple[Any, ...], then: Callable[[], None] | None = None) -> None:
@@ -271,26 +285,28 @@ class BagWriterProcess:
         writer dropped it with its steps (once in a CI run). BrokenPipeError if the writer has gone."""
         data = pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL)
         frame = memoryview(FRAME_LENGTH.pack(len(data)) + data)
-        held = signal.pthread_sigmask(signal.SIG_BLOCK, HELD_SIGNALS)
-        try:
-            while frame:                      # a write to a pipe may take part of it
-                frame = frame[self._process.stdin.write(frame):]
-            if then is not None:
-                then()
-        finally:
-            signal.pthread_sigmask(signal.SIG_SETMASK, held)
+        with self._lock:
+            held = signal.pthread_sigmask(signal.SIG_BLOCK, HELD_SIGNALS)
+            try:
+                while frame:                      # a write to a pipe may take part of it
+                    frame = frame[self._process.stdin.write(frame):]
+                if then is not None:
+                    then()
+            finally:
+                signal.pthread_sigmask(signal.SIG_SETMASK, held)
 
     def status(self, key: int, block: bool) -> dict[str, Any] | None:
         """Bag ``key``'s next status line (a JSON object), or None: none yet (``block`` False), or the
         writer has ended. Those of other bags read on the way are kept for them."""
-        waiting = self._statuses[key]
-        while not waiting:
-            line = self._line(block)
-            if line is None:
-                return None
-            status = json.loads(line)
-            self._statuses[status['bag']].append(status)
-        return waiting.pop(0)
+        with self._lock:
+            waiting = self._statuses[key]
+            while not waiting:
+                line = self._line(block)
+                if line is None:
+                    return None
+                status = json.loads(line)
+                self._statuses[status['bag']].append(status)
+            return waiting.pop(0)
 
     def _line(self, block: bool) -> bytes | None:
         stream = self._process.stdout
@@ -311,8 +327,9 @@ class BagWriterProcess:
 
     def end(self) -> None:
         """Close the pipe and wait for the writer to finalise its open bags and exit (their statuses kept);
-        once. One that has opened no bag is killed (it holds nothing)."""
-        if self._ended:
+        once, and only by the process that started it (not by a fork of it). One that has opened no bag is
+        killed (it holds nothing)."""
+        if self._ended or self._owner != os.getpid():
             return
         self._ended = True
         if not self._bags:
@@ -324,6 +341,27 @@ class BagWriterProcess:
                 status = json.loads(line)
                 self._statuses[status['bag']].append(status)
         self._process.wait()
+
+
+_kept: BagWriterProcess | None = None
+_kept_lock = threading.Lock()
+
+
+def kept_bag_writer(cpus: set[int] | None = None) -> BagWriterProcess:
+    """This process's bag writer process for its runs' bags, placed on ``cpus`` (a paced run's writer CPUs;
+    None: every CPU this process may use). Started on first use, before that run's set-up and beside it (its
+    interpreter and rosbags' import take about 0.35 s), and kept for the later runs: a sweep's worker, a
+    node's or a script's later runs pay no start (each bag is closed at its run's end, under its own key). A
+    new one if it has ended or this process is a fork of the one that started it. Ended when this process
+    exits, and by its pipe's end if it dies."""
+    global _kept
+    with _kept_lock:
+        if _kept is None or not _kept.usable:
+            _kept = BagWriterProcess(cpus)
+            atexit.register(_kept.end)
+        else:
+            _kept.place(cpus)
+        return _kept
 
 
 class ProcessBagRecorder(_Batches):
@@ -345,9 +383,9 @@ class ProcessBagRecorder(_Batches):
 
     def __init__(self, directory: Path, custom_data: dict[str, str], cpus: set[int] | None = None,
                  process: BagWriterProcess | None = None):
-        """Ask the writer (``process``, shared or started ahead, whose owner ends it; else one of its own
-        started now on ``cpus``, where given) for the bag and wait until it has opened it (RecordingError if
-        it cannot)."""
+        """Ask the writer (``process``, shared or kept, whose owner ends it; else one of its own started now
+        on ``cpus``, where given, and ended at ``close``) for the bag and wait until it has opened it
+        (RecordingError if it cannot)."""
         self.directory = Path(directory)
         self._batch: list[tuple[str, str, int, bytes]] = []
         self._problem: str | None = None

@@ -28,8 +28,8 @@ from catenary_sim.nodes.catenary import REHEARSAL_STEPS, CatenaryNode, SafeHoldE
 from catenary_sim.nodes.pantograph import PantographNode
 from catenary_sim.nodes.relay import SERVICE_WAIT, RelayNode, RelaySettings, make_relay
 from catenary_sim.bag_writer import RecordingError, describe_error
-from catenary_sim.recording import (HIL_KEY, RUN_ID_KEY, SCENARIO_KEY, SETTINGS_KEY, BagWriterProcess, Recorder,
-                                    SeriesCollector, open_recorder)
+from catenary_sim.recording import (HIL_KEY, RUN_ID_KEY, SCENARIO_KEY, SETTINGS_KEY, Recorder, SeriesCollector,
+                                    kept_bag_writer, open_recorder)
 from catenary_sim.nodes.rig import attach_emulated_rig
 from catenary_sim.rig import RigSettings
 from catenary_sim.simulation import (CatenarySide, RunError, RunSettings, cpu_split, make_pantographs,
@@ -95,23 +95,9 @@ def record_run(scenario: Scenario, settings: RunSettings, directory: Path, trans
                               'another)')
     started = time.perf_counter()
     require_valid_settings(scenario, settings)
-    split = cpu_split(settings, real_time)
-    writer, _, writer_cpus = split
-    ahead = BagWriterProcess(writer_cpus) if bag and writer == 'process' else None
-    try:
-        return _record_run(scenario, settings, directory, transport, drive, progress, real_time, extra, hil, bag,
-                           prepare, started, split, ahead)
-    finally:
-        if ahead is not None:    # its bag closed (or, if the run stopped before its bag, ended unused)
-            ahead.end()
-
-
-def _record_run(scenario: Scenario, settings: RunSettings, directory: Path, transport: Transport, drive: Drive,
-                progress: Progress | None, real_time: bool, extra: dict[str, Any] | None,
-                hil: dict[str, Any] | None, bag: bool, prepare: Callable[[], None] | None, started: float,
-                split: tuple[str, int | None, set[int] | None], ahead: BagWriterProcess | None) -> RunResult:
-    """record_run's run, begun at ``started`` (perf_counter, s), recorded and placed as ``split``
-    (cpu_split) by its bag writer process (if any) started ``ahead``."""
+    writer, loop_cpu, writer_cpus = cpu_split(settings, real_time)
+    # the writer process first, so that its start (if it is not running yet) goes on beside the set-up
+    kept = kept_bag_writer(writer_cpus) if bag and writer == 'process' else None
     side = CatenarySide(build_model(scenario, window_spans(scenario.line)), settings)
     if prepare is not None:
         prepare()
@@ -134,10 +120,9 @@ def _record_run(scenario: Scenario, settings: RunSettings, directory: Path, tran
 
     # the node before the bag: an interrupt while it is made (DDS entities, tens of ms to seconds on a busy
     # machine) leaves no bag without a summary behind
-    writer, loop_cpu, writer_cpus = split
     node = CatenaryNode(side, transport, record, real_time=real_time, cpu=loop_cpu,
                         between_steps=lambda: bags[0].hand_over())
-    with open_recorder(directory, custom, bag, writer, writer_cpus, ahead) as recorder:
+    with open_recorder(directory, custom, bag, writer, writer_cpus, kept) as recorder:
         bags.append(recorder)
         setup = time.perf_counter() - started
         try:

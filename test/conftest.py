@@ -153,3 +153,17 @@ hold), the summary, the transport, then the interpreter's exit (numba and the DD
 of it). Measured at that load: 2.7-3.0 s over DDS (3.2-4.8 s when the kill came at step 1), 2.8-3.1 s over
 rclpy; 0.7.0's CI had rclpy runs end 9.1 and 14.5 s after the kill with the other worker busy (7-12.5 s
 of teardown), hence the 20 s there."""
+
+
+def watch_bag_writers(monkeypatch) -> list:
+    """The writer processes (BagWriterProcess) of the ProcessBagRecorders made from now on, in order."""
+    from catenary_sim import recording
+    writers = []
+    made = recording.ProcessBagRecorder.__init__
+
+    def watched(self, *args, **kwargs):
+        made(self, *args, **kwargs)
+        writers.append(self._writer)
+
+    monkeypatch.setattr(recording.ProcessBagRecorder, '__init__', watched)
+    return writers

@@ -10,10 +10,12 @@ from catenary_sim.batch import run_batch
 from catenary_sim.cli import main
 from catenary_sim.config import with_values
 from catenary_sim.nodes.catenary import SafeHoldError
-from catenary_sim.recording import read_bag
+from catenary_sim.recording import kept_bag_writer, read_bag
 from catenary_sim.runner import run_in_process
 from catenary_sim.simulation import RunError, RunSettings
 from catenary_sim.units import KMH
+
+from conftest import watch_bag_writers
 
 
 def _same_series(batch_directory, single_directory, pantographs):
@@ -31,20 +33,6 @@ WRITERS = ('thread', 'process')
 """The bag writers (recording.BAG_WRITERS): a batch's bags written by a thread each or by one process."""
 
 
-def watch_writer_processes(monkeypatch) -> list[int]:
-    """The pids of the bag writer processes the batch module starts from now on."""
-    import catenary_sim.batch
-    started = []
-
-    class Watched(catenary_sim.batch.BagWriterProcess):
-        def __init__(self, cpus=None):
-            super().__init__(cpus)
-            started.append(self._process.pid)
-
-    monkeypatch.setattr(catenary_sim.batch, 'BagWriterProcess', Watched)
-    return started
-
-
 @pytest.mark.parametrize('writer', WRITERS)
 def test_each_batched_run_equals_the_same_run_alone(scenarios, tmp_path, monkeypatch, writer):
     # Two pantographs 100 m apart at two speeds and two starts on the EN case (tension-only droppers): each
@@ -53,9 +41,12 @@ def test_each_batched_run_equals_the_same_run_alone(scenarios, tmp_path, monkeyp
     scenario = scenarios['en50318_2002_like']
     settings = [RunSettings.from_scenario(scenario, speed=kmh * KMH, pantographs=2, spacing=100.0, start=start,
                                           bag_writer=writer) for kmh, start in ((250, None), (300, 20.0))]
-    started = watch_writer_processes(monkeypatch)
+    writers = watch_bag_writers(monkeypatch)
     batched = run_batch(scenario, settings, [tmp_path / 'batch-250', tmp_path / 'batch-300'])
-    assert len(started) == (writer == 'process')              # one process writes every bag of the batch
+    if writer == 'process':                                    # one process writes every bag of the batch
+        assert len(writers) == 2 and writers[0] is writers[1] is kept_bag_writer()
+    else:
+        assert not writers
     assert all(result.summary['bag_writer'] == writer for result in batched)
     for result, run_settings, speed in zip(batched, settings, (250, 300)):
         alone = run_in_process(scenario, run_settings, tmp_path / f'alone-{speed}')

@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import json
-import os
 
 import numpy as np
 import pytest
@@ -18,7 +17,7 @@ from catenary_sim.simulation import CatenarySide, RunError, RunSettings, exchang
 from catenary_sim.steppers import StepError
 from catenary_sim.transport.inprocess import InProcessTransport
 
-from conftest import cli_status
+from conftest import cli_status, watch_bag_writers
 
 
 def monolithic_forces(scenario, settings) -> np.ndarray:
@@ -191,32 +190,30 @@ def test_an_interrupt_wrapped_by_a_compiled_call_still_stops_the_run_as_an_inter
     assert not result.summary['complete'] and 'interrupted' in result.summary['reason']
 
 
-def test_a_bag_writer_process_started_ahead_ends_unused_when_the_set_up_fails(scenarios, tmp_path, monkeypatch):
-    # the writer process starts before the model is built, so that its start overlaps the set-up: a run that
-    # fails before its bag is opened must end it and leave nothing on disk
-    from catenary_sim import runner
-    started = []
-
-    class Watched(runner.BagWriterProcess):
-        def __init__(self, cpus=None):
-            super().__init__(cpus)
-            started.append(self._process.pid)
+def test_the_bag_writer_process_is_kept_for_later_runs_and_a_failed_set_up_leaves_nothing(scenarios, tmp_path,
+                                                                                          monkeypatch):
+    # the writer process starts before the model is built, so that its start overlaps the set-up, and is kept
+    # for the process's later runs (a sweep's worker, a script's loop), which then pay no start: a run that
+    # fails before its bag is opened leaves nothing on disk, and the next runs' bags go to the same process
+    from catenary_sim.recording import kept_bag_writer
+    writers = watch_bag_writers(monkeypatch)
 
     def prepare() -> None:
         raise RuntimeError('the DDS domain is taken')
 
-    monkeypatch.setattr(runner, 'BagWriterProcess', Watched)
     scenario = scenarios['seed_tgv']
     settings = RunSettings.from_scenario(scenario, bag_writer='process')
     with pytest.raises(RuntimeError, match='domain is taken'):
         record_run(scenario, settings, tmp_path / 'bag', InProcessTransport(), lambda *a: None, prepare=prepare)
-    assert len(started) == 1 and not (tmp_path / 'bag').exists()
-    with pytest.raises(ProcessLookupError):
-        os.kill(started[0], 0)                  # ended and reaped: no process left behind
-    result = run_in_process(scenario, settings, tmp_path / 'run')      # and one that runs records with it
-    assert len(started) == 2 and result.summary['bag_writer'] == 'process' and result.summary['complete']
-    assert len(read_bag(tmp_path / 'run')[0].series(0, settings.exchange_step).force) == result.summary[
-        'exchange_steps']
+    assert not (tmp_path / 'bag').exists() and not writers
+    kept = kept_bag_writer()
+    assert kept.usable                                       # started for that run, kept for the next ones
+    for name in ('one', 'two'):
+        result = run_in_process(scenario, settings, tmp_path / name)
+        assert result.summary['bag_writer'] == 'process' and result.summary['complete']
+        assert len(read_bag(tmp_path / name)[0].series(0, settings.exchange_step).force) == result.summary[
+            'exchange_steps']
+    assert len(writers) == 2 and all(writer is kept for writer in writers) and kept.usable
 
 
 def test_a_runs_progress_names_its_set_up_and_counts_its_steps(tmp_path, capsys):
