@@ -271,11 +271,12 @@ class BagWriterProcess:
             os.sched_setaffinity(self._process.pid, cpus or os.sched_getaffinity(0))
 
     def open_bag(self, directory: Path, custom_data: dict[str, str]) -> int:
-        """Ask for a bag in ``directory``; its key (its ``opened`` or ``failed`` status follows)."""
+        """Ask for a bag in ``directory``; its key (its ``opened`` or ``failed`` status follows). The path goes
+        absolute: a kept writer's working directory is the one this process had when it started it."""
         with self._lock:
             key = self._bags
             self._bags += 1
-            self.send(('open', key, str(directory), custom_data))
+            self.send(('open', key, str(Path(directory).absolute()), custom_data))
         return key
 
     def send(self, payload: tuple[Any, ...], then: Callable[[], None] | None = None) -> None:

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -208,10 +209,12 @@ def test_the_bag_writer_process_is_kept_for_later_runs_and_a_failed_set_up_leave
     assert not (tmp_path / 'bag').exists() and not writers
     kept = kept_bag_writer()
     assert kept.usable                                       # started for that run, kept for the next ones
-    for name in ('one', 'two'):
-        result = run_in_process(scenario, settings, tmp_path / name)
+    (tmp_path / 'elsewhere').mkdir()
+    for directory in (tmp_path / 'one', tmp_path / 'elsewhere' / 'two'):
+        monkeypatch.chdir(directory.parent)                  # a relative path is this process's, not the writer's
+        result = run_in_process(scenario, settings, Path(directory.name))
         assert result.summary['bag_writer'] == 'process' and result.summary['complete']
-        assert len(read_bag(tmp_path / name)[0].series(0, settings.exchange_step).force) == result.summary[
+        assert len(read_bag(directory)[0].series(0, settings.exchange_step).force) == result.summary[
             'exchange_steps']
     assert len(writers) == 2 and all(writer is kept for writer in writers) and kept.usable
 
