@@ -253,7 +253,6 @@ class BagWriterProcess:
             fcntl.fcntl(self._process.stdin.fileno(), fcntl.F_SETPIPE_SZ, self.PIPE_BYTES)
         if cpus:
             os.sched_setaffinity(self._process.pid, cpus)
-        self._owner = os.getpid()
         self._lock = threading.RLock()
         self._bags = 0
         self._received = b''
@@ -262,8 +261,16 @@ class BagWriterProcess:
 
     @property
     def usable(self) -> bool:
-        """Whether it still runs for this process (not ended, not gone, and this is not a fork of its owner)."""
-        return not self._ended and self._owner == os.getpid() and self._process.poll() is None
+        """Whether it still runs for this process (neither ended nor gone)."""
+        return not self._ended and self._process.poll() is None
+
+    def abandon(self) -> None:
+        """In a fork of the process that started it: close this copy's ends of its pipes, and never use it
+        (the writer then sees its pipe end when the process that started it ends it or dies)."""
+        self._ended = True
+        for stream in (self._process.stdin, self._process.stdout):
+            with contextlib.suppress(OSError):
+                stream.close()
 
     def place(self, cpus: set[int] | None) -> None:
         """Run it on ``cpus`` (a paced run's writer CPUs), or None: on every CPU this process may use."""
@@ -328,9 +335,8 @@ class BagWriterProcess:
 
     def end(self) -> None:
         """Close the pipe and wait for the writer to finalise its open bags and exit (their statuses kept);
-        once, and only by the process that started it (not by a fork of it). One that has opened no bag is
-        killed (it holds nothing)."""
-        if self._ended or self._owner != os.getpid():
+        once. One that has opened no bag is killed (it holds nothing)."""
+        if self._ended:
             return
         self._ended = True
         if not self._bags:
@@ -353,8 +359,8 @@ def kept_bag_writer(cpus: set[int] | None = None) -> BagWriterProcess:
     None: every CPU this process may use). Started on first use, before that run's set-up and beside it (its
     interpreter and rosbags' import take about 0.35 s), and kept for the later runs: a sweep's worker, a
     node's or a script's later runs pay no start (each bag is closed at its run's end, under its own key). A
-    new one if it has ended or this process is a fork of the one that started it. Ended when this process
-    exits, and by its pipe's end if it dies."""
+    new one if it has ended, or in a fork of the process that started it. Ended when this process exits, and
+    by its pipe's end if it dies."""
     global _kept
     with _kept_lock:
         if _kept is None or not _kept.usable:
@@ -363,6 +369,19 @@ def kept_bag_writer(cpus: set[int] | None = None) -> BagWriterProcess:
         else:
             _kept.place(cpus)
         return _kept
+
+
+def _forget_kept_writer() -> None:
+    """In a forked child: the parent's kept writer abandoned (else the child's copy of its pipe would keep the
+    writer waiting after the parent ended it), and a lock held by another thread at the fork made anew."""
+    global _kept, _kept_lock
+    _kept_lock = threading.Lock()
+    if _kept is not None:
+        _kept.abandon()
+        _kept = None
+
+
+os.register_at_fork(after_in_child=_forget_kept_writer)
 
 
 class ProcessBagRecorder(_Batches):

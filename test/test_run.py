@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,7 @@ from catenary_sim.cli import main
 from catenary_sim.model import build_model
 from catenary_sim.nodes.catenary import CatenaryNode, contact_force_topic, uplift_topic
 from catenary_sim.nodes.pantograph import PantographNode
-from catenary_sim.recording import SCENARIO_KEY, SeriesCollector, read_bag
+from catenary_sim.recording import SCENARIO_KEY, SeriesCollector, bag_topics, read_bag
 from catenary_sim.runner import pantograph_statistics, record_run, run_in_process
 from catenary_sim.simulation import CatenarySide, RunError, RunSettings, exchange, make_pantographs
 from catenary_sim.steppers import StepError
@@ -217,6 +218,40 @@ def test_the_bag_writer_process_is_kept_for_later_runs_and_a_failed_set_up_leave
         assert len(read_bag(directory)[0].series(0, settings.exchange_step).force) == result.summary[
             'exchange_steps']
     assert len(writers) == 2 and all(writer is kept for writer in writers) and kept.usable
+
+
+def test_a_fork_leaves_the_kept_bag_writer_to_its_parent(tmp_path):
+    # a forked child (multiprocessing's fork start) inherits the kept writer's pipe: it must let go of it, or
+    # the parent's end of the writer would wait until the child exits; the child records with one of its own
+    import signal
+    import time
+
+    from catenary_sim import messages as m
+    from catenary_sim import recording
+    kept = recording.kept_bag_writer()
+    told, tell = os.pipe()
+    child = os.fork()
+    if child == 0:                                          # the child: says what it sees, then lives on
+        os.close(told)
+        fine = recording._kept is None and not kept.usable and kept._process.stdin.closed
+        own = recording.kept_bag_writer()
+        fine = fine and own is not kept and own.usable
+        own.end()
+        os.write(tell, b'1' if fine else b'0')
+        time.sleep(60)
+        os._exit(0)
+    os.close(tell)
+    try:
+        assert os.read(told, 1) == b'1'
+        with recording.ProcessBagRecorder(tmp_path / 'bag', {}, process=kept) as recorder:
+            recorder.write('/clock', m.CLOCK, m.message_class(m.CLOCK)(clock=m.stamp(0)), 0)
+        kept.end()                                          # returns with the child still alive
+        assert kept._process.returncode == 0 and os.waitpid(child, os.WNOHANG) == (0, 0)
+        assert sum(bag_topics(tmp_path / 'bag').values()) == 1
+    finally:
+        os.kill(child, signal.SIGKILL)
+        os.waitpid(child, 0)
+        os.close(told)
 
 
 def test_a_runs_progress_names_its_set_up_and_counts_its_steps(tmp_path, capsys):
