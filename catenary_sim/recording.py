@@ -396,7 +396,7 @@ class ProcessBagRecorder(_Batches):
     Memory is bounded: the pipe holds at most BagWriterProcess.PIPE_BYTES; a writer that falls behind makes
     ``write`` wait. The writer process closes the bag when the pipe closes, also when this process is killed
     (SIGKILL): the bag is then closed and readable, only summary.json is missing. It ignores Ctrl-C and
-    SIGTERM (it is in a session of its own) and ends once it has closed its bags. Errors as BagRecorder's: a
+    SIGTERM (it is in a session of its own) and ends when its pipe does. Errors as BagRecorder's: a
     failed write is reported once, at a ``write`` after the writer said so, and ``close`` raises the
     writer's RecordingError.
     """
