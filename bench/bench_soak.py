@@ -19,8 +19,11 @@ one hour at 1 kHz (3.6 million steps).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
+import glob
 import json
+import os
 import resource
 import signal
 import subprocess
@@ -43,9 +46,16 @@ MIN_WARM_UP = 10.0
 
 
 def rss_kb() -> float:
-    """This process's resident set size, KB (/proc/self/statm)."""
-    with open('/proc/self/statm', encoding='ascii') as statm:
-        return int(statm.read().split()[1]) * PAGE_KB
+    """The resident set size, KB (/proc/PID/statm), of this process and of its child processes: the bag
+    writer process (by default on 2 CPUs or more since 0.13.0), so that the writer's memory counts as it did
+    when it was a thread of the run."""
+    children = [pid for listing in glob.glob(f'/proc/{os.getpid()}/task/*/children')
+                for pid in Path(listing).read_text(encoding='ascii').split()]
+    total = 0.0
+    for pid in [str(os.getpid()), *children]:
+        with contextlib.suppress(OSError), open(f'/proc/{pid}/statm', encoding='ascii') as statm:
+            total += int(statm.read().split()[1]) * PAGE_KB
+    return total
 
 
 def soak(scenario_name: str, minutes: float, every: float, real_time: bool) -> dict:
